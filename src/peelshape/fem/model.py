@@ -1,0 +1,301 @@
+"""Finite-element model of the strip: mesh, reference configuration, band assembly.
+
+The model knows nothing about loading: it evaluates energies, the residual
+``R = dPi/dq`` and the tangent ``K = dR/dq`` (in LAPACK band storage) at a state ``q``.
+
+Dof layout: node ``i`` carries ``(x_i, y_i, theta_i)`` at positions ``3i, 3i+1, 3i+2`` of
+``q`` (current axis position and section rotation).  The tangent of a 2-node element
+couples 6 consecutive dofs, so the global matrix has 5 sub- and 5 super-diagonals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..physics import adhesion as vdw
+from ..physics import beam
+
+#: Half-bandwidth of the assembled tangent (2-node elements, 3 dofs per node).
+BANDWIDTH = 5
+# Element-local indices of the (y, theta) dofs of both nodes, on which adhesion acts.
+_ADH_LOCAL = np.array([[1, 2, 4, 5]])
+
+
+@dataclass(frozen=True)
+class AdhesionPoints:
+    """Quadrature points of the adhesive part of the strip.
+
+    Attributes
+    ----------
+    element : ndarray of int, shape (m,)
+        Element that holds each point.
+    shape : ndarray, shape (m, 2)
+        Linear shape functions of the element's two nodes at the point.
+    weight : ndarray, shape (m,)
+        Quadrature weight times reference length.
+    H, W : ndarray, shape (m,)
+        Section height and width at the point.
+    """
+
+    element: np.ndarray
+    shape: np.ndarray
+    weight: np.ndarray
+    H: np.ndarray
+    W: np.ndarray
+
+    @property
+    def size(self):
+        return self.element.shape[0]
+
+
+def reference_axis(S, H, r_eq):
+    """Stress-free reference axis with a flat lower surface and vertical sections (SPEC §2).
+
+    The axis sits at ``Y = r_eq + H/2``; ``S`` is its arc length, so
+    ``dX = sqrt(dS^2 - dY^2)`` per element.
+
+    Parameters
+    ----------
+    S : ndarray, shape (n_nodes,)
+        Arc-length coordinates of the nodes (increasing).
+    H : ndarray, shape (n_nodes,)
+        Section height at the nodes.
+    r_eq : float
+        Equilibrium gap.
+
+    Returns
+    -------
+    X, Y : ndarray, shape (n_nodes,)
+
+    Raises
+    ------
+    ValueError
+        If ``|dH/dS| >= 2`` on an element: no axis with arc length S exists.
+    """
+    dS = np.diff(S)
+    Y = r_eq + 0.5 * H
+    dY = np.diff(Y)
+    slope = np.abs(dY / dS)
+    if np.any(slope >= 1.0):
+        e = int(np.argmax(slope))
+        raise ValueError(
+            f"height: |dH/dS| must be < 2 everywhere (the reference axis Y = r_eq + H/2 needs "
+            f"|dY/dS| < 1), got |dH/dS| = {2 * slope[e]:.4g} on S in [{S[e]:.4g}, {S[e + 1]:.4g}]")
+    X = np.concatenate([[0.0], np.cumsum(np.sqrt(dS**2 - dY**2))])
+    return X, Y
+
+
+def adhesion_points(S, H_of, W_of, contact_start, n_gauss):
+    """Gauss points on ``[contact_start, S[-1]]``, clipped where it splits an element."""
+    xg, wg = np.polynomial.legendre.leggauss(n_gauss)
+    Sa, Sb = S[:-1], S[1:]
+    elems = np.nonzero(Sb > contact_start)[0]
+    lo = np.maximum(Sa[elems], contact_start)
+    hi = Sb[elems]
+    half = 0.5 * (hi - lo)
+    Sg = (0.5 * (hi + lo))[:, None] + half[:, None] * xg[None, :]        # (ne, ng)
+    wgt = half[:, None] * wg[None, :]
+    le = (Sb - Sa)[elems][:, None]
+    Nb = (Sg - Sa[elems][:, None]) / le
+    shape = np.stack([1.0 - Nb, Nb], axis=-1).reshape(-1, 2)
+    Sg = Sg.ravel()
+    return AdhesionPoints(element=np.repeat(elems, n_gauss), shape=shape,
+                          weight=wgt.ravel(), H=np.asarray(H_of(Sg), float),
+                          W=np.asarray(W_of(Sg), float))
+
+
+class StripModel:
+    """Beam elements plus van der Waals adhesion on a 1D mesh.
+
+    Parameters
+    ----------
+    S : ndarray, shape (n_nodes,)
+        Reference arc-length coordinates of the FE nodes.
+    H_of, W_of : callable
+        Section height and width as vectorised functions of S.
+    E, nu, shear_factor : float
+        Material.
+    hamaker, r0 : float
+        Adhesion law parameters (nondimensional).
+    contact_start : float or None
+        Adhesion acts on ``S >= contact_start``; None for no adhesion.
+    section_law, contact_forces : str
+        See :mod:`peelshape.physics.adhesion`.
+    n_gauss : int
+        Adhesion quadrature points per element.
+    """
+
+    def __init__(self, S, H_of, W_of, *, E=1.0, nu=0.2, shear_factor=5.0 / 6.0,
+                 hamaker=0.05, r0=0.4, contact_start=None, section_law="exact",
+                 contact_forces="potential", n_gauss=4):
+        S = np.asarray(S, float)
+        self.S = S
+        self.n_nodes = S.shape[0]
+        self.n_el = self.n_nodes - 1
+        self.ndof = 3 * self.n_nodes
+        self.length = np.diff(S)
+        self.r_eq = vdw.equilibrium_gap(r0)
+        self.hamaker, self.r0 = hamaker, r0
+        self.section_law, self.contact_forces = section_law, contact_forces
+        self.H_nodes = np.asarray(H_of(S), float)
+        self.W_nodes = np.asarray(W_of(S), float)
+        X, Y = reference_axis(S, self.H_nodes, self.r_eq)
+        q0 = np.zeros(self.ndof)
+        q0[0::3], q0[1::3] = X, Y
+        self.q_ref = q0
+        Sm = 0.5 * (S[:-1] + S[1:])
+        self.stiffness = beam.section_stiffness(np.asarray(H_of(Sm), float),
+                                                np.asarray(W_of(Sm), float), E, nu, shear_factor)
+        dY = np.diff(Y)
+        self.ref_strain = np.stack([np.diff(X) / self.length - 1.0, dY / self.length,
+                                    np.zeros(self.n_el)], axis=-1)
+        # Element dof indices (n_el, 6) and their positions in the flattened band storage
+        # ab[BW + i - j, j] = K[i, j] (scipy.linalg.solve_banded layout).
+        self.edofs = 3 * np.arange(self.n_el)[:, None] + np.arange(6)[None, :]
+        rows = self.edofs[:, :, None]
+        cols = self.edofs[:, None, :]
+        self._band_index = ((BANDWIDTH + rows - cols) * self.ndof + cols).ravel()
+        self._band_size = (2 * BANDWIDTH + 1) * self.ndof
+        if contact_start is None:
+            self.points = None
+        else:
+            self.points = adhesion_points(S, H_of, W_of, contact_start, n_gauss)
+            # Adhesion acts on (y, theta) of both nodes: local dofs 1, 2, 4, 5.
+            self._adh_elems = np.unique(self.points.element)
+            self._adh_rows = self._adh_elems[:, None]
+
+    # -- state helpers ------------------------------------------------------------------
+
+    def element_dofs(self, q):
+        """(n_el, 6) element dof array of the global state ``q``."""
+        return q[self.edofs]
+
+    def point_state(self, q):
+        """Axis height ``y`` and rotation ``theta`` at the adhesion points, shapes (m,)."""
+        pts = self.points
+        e = pts.element
+        y = pts.shape[:, 0] * q[3 * e + 1] + pts.shape[:, 1] * q[3 * e + 4]
+        t = pts.shape[:, 0] * q[3 * e + 2] + pts.shape[:, 1] * q[3 * e + 5]
+        return y, t
+
+    def min_gap(self, q):
+        """Least gap ``min(r1, r2)`` over the adhesion points (inf without adhesion)."""
+        if self.points is None:
+            return np.inf
+        y, t = self.point_state(q)
+        return float(np.min(y - 0.5 * self.points.H * np.abs(np.cos(t))))
+
+    def min_cos(self, q):
+        """Least ``cos(theta)`` over the adhesion points (the thick law needs it > 0)."""
+        if self.points is None:
+            return 1.0
+        _, t = self.point_state(q)
+        return float(np.min(np.cos(t)))
+
+    def lower_surface(self, q):
+        """Lower-edge positions at the nodes, shape (n_nodes, 2)."""
+        x, y, t = q[0::3], q[1::3], q[2::3]
+        h = 0.5 * self.H_nodes
+        return np.stack([x + h * np.sin(t), y - h * np.cos(t)], axis=-1)
+
+    # -- energies, residual, tangent ----------------------------------------------------
+
+    def internal_energy(self, q):
+        e, _, _ = beam.element_terms(self.element_dofs(q), self.length, self.stiffness,
+                                     self.ref_strain, with_tangent=False)
+        return float(e.sum())
+
+    def adhesion_energy(self, q):
+        if self.points is None:
+            return 0.0
+        y, t = self.point_state(q)
+        pts = self.points
+        phi = vdw.line_potential(y, t, pts.H, pts.W, self.hamaker, self.r0,
+                                 self.section_law)[0]
+        return float(pts.weight @ phi)
+
+    def evaluate(self, q, with_tangent=True):
+        """Energies, residual and band tangent at ``q``.
+
+        Returns
+        -------
+        internal, adhesion : float
+            ``Pi_int`` and ``Pi_adh``.
+        R : ndarray, shape (ndof,)
+            ``d(Pi_int + Pi_adh)/dq`` (for ``potential``; the generalised adhesion forces
+            of the chosen mode otherwise).
+        ab : ndarray, shape (2*BANDWIDTH+1, ndof) or None
+            Tangent in band storage.
+        """
+        qe = self.element_dofs(q)
+        e_int, fe, Ke = beam.element_terms(qe, self.length, self.stiffness, self.ref_strain,
+                                           with_tangent)
+        e_adh = 0.0
+        if self.points is not None:
+            pts = self.points
+            y, t = self.point_state(q)
+            phi, f, k = vdw.point_forces(y, t, pts.H, pts.W, self.hamaker, self.r0,
+                                         self.section_law, self.contact_forces)
+            e_adh = float(pts.weight @ phi)
+            # Points come n_gauss per element, grouped by element: sum them per element.
+            ne, ng = self._adh_elems.shape[0], pts.size // self._adh_elems.shape[0]
+            wN = pts.weight[:, None] * pts.shape                        # (m, 2)
+            # Local (y, theta) dofs of node a: 1, 2; node b: 4, 5.
+            floc = (wN[:, :, None] * f[:, None, :]).reshape(ne, ng, 4).sum(axis=1)
+            fe[self._adh_rows, _ADH_LOCAL] += floc
+            if with_tangent:
+                kloc = (wN[:, :, None, None, None] * pts.shape[:, None, None, :, None]
+                        * k[:, None, :, None, :])                      # (m, 2, 2, 2, 2)
+                kloc = kloc.reshape(ne, ng, 4, 4).sum(axis=1)
+                Ke[self._adh_rows[:, :, None], _ADH_LOCAL[:, :, None],
+                   _ADH_LOCAL[:, None, :]] += kloc
+        R = np.bincount(self.edofs.ravel(), weights=fe.ravel(), minlength=self.ndof)
+        ab = None
+        if with_tangent:
+            ab = np.bincount(self._band_index, weights=Ke.ravel(),
+                             minlength=self._band_size).reshape(2 * BANDWIDTH + 1, self.ndof)
+        return float(e_int.sum()), e_adh, R, ab
+
+
+def band_column(ab, j):
+    """Column ``j`` of the matrix held in band storage, as (row indices, values)."""
+    ndof = ab.shape[1]
+    i = np.arange(max(0, j - BANDWIDTH), min(ndof, j + BANDWIDTH + 1))
+    return i, ab[BANDWIDTH + i - j, j]
+
+
+def band_matvec(ab, v):
+    """``K @ v`` for a matrix in band storage."""
+    ndof = ab.shape[1]
+    out = np.zeros(ndof)
+    for d in range(-BANDWIDTH, BANDWIDTH + 1):
+        # entries K[i, i + d] sit at ab[BANDWIDTH - d, i + d]
+        row = ab[BANDWIDTH - d]
+        if d >= 0:
+            out[:ndof - d] += row[d:] * v[d:]
+        else:
+            out[-d:] += row[:ndof + d] * v[:ndof + d]
+    return out
+
+
+def band_to_dense(ab):
+    """Dense matrix of a band-stored one (for tests)."""
+    ndof = ab.shape[1]
+    K = np.zeros((ndof, ndof))
+    for j in range(ndof):
+        i, v = band_column(ab, j)
+        K[i, j] = v
+    return K
+
+
+def apply_dirichlet(ab, fixed):
+    """Replace the rows and columns of ``fixed`` dofs by those of the identity (in place)."""
+    ndof = ab.shape[1]
+    for j in fixed:
+        ab[:, j] = 0.0
+        cols = np.arange(max(0, j - BANDWIDTH), min(ndof, j + BANDWIDTH + 1))
+        ab[BANDWIDTH + j - cols, cols] = 0.0
+        ab[BANDWIDTH, j] = 1.0
+    return ab

@@ -1,0 +1,481 @@
+"""``simulate(setup) -> PeelResult``: one peel of a strip to full detachment.
+
+The setup is a frozen dataclass of four parts (strip geometry, material, adhesion, solver
+options), every field nondimensional (L0 = 1 nm, E = 2 GPa; see :mod:`peelshape.units`).
+:meth:`PeelSetup.from_dict` is the boundary that also accepts quantities with units.
+
+File columns (``benchmark.csv`` and study outputs) map to result attributes as
+:data:`COLUMNS` says.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Callable
+
+import numpy as np
+
+from . import units
+from .fem.model import StripModel
+from .physics import adhesion as vdw
+from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS
+from .solve.path import PeelDriver
+
+#: File column -> PeelResult attribute (all energies in E L0^3, forces in E L0^2).
+COLUMNS = {
+    "Pi_ext": "external_work",
+    "Pi_int_max": "max_internal_energy",
+    "Pi_c": "contact_energy",
+    "u_inf": "u_detach",
+    "P_max": "max_peel_force",
+    "status": "status",
+}
+
+
+def _finite_positive(name, value):
+    if not (isinstance(value, (int, float, np.floating, np.integer))
+            and not isinstance(value, bool) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+# ---------------------------------------------------------------------------------------
+# Setup
+
+
+@dataclass(frozen=True, eq=False)
+class Strip:
+    """Strip geometry: length and section height H(S), width W(S).
+
+    Either nodal values on an equal-element design mesh (``height``, ``width``: sequences of
+    equal length n >= 2, interpolated linearly) or vectorised callables of S.
+
+    Attributes
+    ----------
+    height, width : tuple of float or callable
+    length : float
+        ``L`` (default 200).
+    """
+
+    height: tuple | Callable
+    width: tuple | Callable
+    length: float = 200.0
+
+    def __post_init__(self):
+        _finite_positive("strip.length", self.length)
+        for name in ("height", "width"):
+            v = getattr(self, name)
+            if callable(v):
+                continue
+            arr = np.asarray(v, dtype=float) if _is_numeric_seq(v) else None
+            if arr is None or arr.ndim != 1 or arr.size < 2:
+                raise ValueError(f"strip.{name} must be a callable of S or a 1-D sequence of "
+                                 f"at least 2 nodal values, got {v!r}")
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                bad = arr[~(np.isfinite(arr) & (arr > 0))][0]
+                raise ValueError(f"strip.{name} values must be finite and > 0, got {bad!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in arr))
+        if not callable(self.height) and not callable(self.width) \
+                and len(self.height) != len(self.width):
+            raise ValueError(f"strip.height and strip.width must have the same number of nodal "
+                             f"values, got {len(self.height)} and {len(self.width)}")
+
+    @classmethod
+    def uniform(cls, height=25.0, width=150.0, length=200.0):
+        """The rectangular strip (the reference of SPEC §3 by default)."""
+        return cls((height, height), (width, width), length)
+
+    def functions(self):
+        """``(H_of, W_of)``: vectorised functions of S (checked finite and > 0 when called)."""
+        return self._function("height"), self._function("width")
+
+    def _function(self, name):
+        v = getattr(self, name)
+        if callable(v):
+            def f(S, _v=v, _n=name):
+                out = np.broadcast_to(np.asarray(_v(S), float), np.shape(S))
+                if not np.all(np.isfinite(out)) or np.any(out <= 0):
+                    raise ValueError(f"strip.{_n}: the callable must give finite values > 0 "
+                                     f"on [0, L]")
+                return out
+            return f
+        nodes = np.linspace(0.0, self.length, len(v))
+        vals = np.asarray(v)
+        return lambda S: np.interp(S, nodes, vals)
+
+
+def _is_numeric_seq(v):
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return arr.ndim == 1
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic material (E = 1 in L0 / E units)."""
+
+    E: float = 1.0
+    nu: float = 0.2
+    shear_factor: float = 5.0 / 6.0
+
+    def __post_init__(self):
+        _finite_positive("material.E", self.E)
+        _finite_positive("material.shear_factor", self.shear_factor)
+        if not (isinstance(self.nu, (int, float)) and -1.0 < self.nu < 0.5):
+            raise ValueError(f"material.nu must be in (-1, 0.5), got {self.nu!r}")
+
+
+@dataclass(frozen=True)
+class Adhesion:
+    """Van der Waals adhesion of the strip's tip part ``[L - contact_length, L]``.
+
+    Attributes
+    ----------
+    hamaker : float
+        ``A_H / (E L0^3)`` (0.05 for 1e-19 J).
+    r0 : float
+        Length scale of the law (0.4 nm).
+    contact_length : float or None
+        ``L_c``; None means ``0.5 L``.
+    section_law : {"exact", "thick"}
+    contact_forces : {"potential", "no_moment", "lever_arm"}
+    n_gauss : int
+        Quadrature points per element.
+    """
+
+    hamaker: float = 0.05
+    r0: float = 0.4
+    contact_length: float | None = None
+    section_law: str = "exact"
+    contact_forces: str = "potential"
+    n_gauss: int = 4
+
+    def __post_init__(self):
+        _finite_positive("adhesion.hamaker", self.hamaker)
+        _finite_positive("adhesion.r0", self.r0)
+        if self.contact_length is not None:
+            _finite_positive("adhesion.contact_length", self.contact_length)
+        if self.section_law not in SECTION_LAWS:
+            raise ValueError(f"adhesion.section_law must be one of {SECTION_LAWS}, "
+                             f"got {self.section_law!r}")
+        if self.contact_forces not in CONTACT_FORCES:
+            raise ValueError(f"adhesion.contact_forces must be one of {CONTACT_FORCES}, "
+                             f"got {self.contact_forces!r}")
+        if not (isinstance(self.n_gauss, int) and 1 <= self.n_gauss <= 16):
+            raise ValueError(f"adhesion.n_gauss must be an integer in [1, 16], "
+                             f"got {self.n_gauss!r}")
+
+
+@dataclass(frozen=True)
+class Solver:
+    """FE mesh, loading and solver options (SPEC §2 "default accuracy").
+
+    ============== ======== ====================================================
+    name           default  meaning
+    ============== ======== ====================================================
+    n_elements     200      FE elements on [0, L]
+    du_max         0.1      largest load step
+    du_min         None     smallest load step; None = du_max / 64
+    growth         2.0      step growth after an easy step (capped at du_max)
+    easy_iterations 4       a step that converged in at most this many iterations
+    max_iterations 12       Newton iterations per step before halving it
+    tolerance      1e-7     max-norm of the free residual (E L0^2)
+    gap_guard      0.5      line search keeps min(r1, r2) >= gap_guard * r_eq
+    u_max          300      budget: largest lift
+    max_steps      20000    budget: load steps
+    max_newton     100000   budget: Newton iterations in total
+    detach_fraction 0.05    detached when |Pi_adh| < this * w_adh A_c
+    relax_iterations 3000   pseudo-transient iterations at a fold
+    ============== ======== ====================================================
+    """
+
+    n_elements: int = 200
+    du_max: float = 0.1
+    du_min: float | None = None
+    growth: float = 2.0
+    easy_iterations: int = 4
+    max_iterations: int = 12
+    tolerance: float = 1e-7
+    gap_guard: float = 0.5
+    u_max: float = 300.0
+    max_steps: int = 20000
+    max_newton: int = 100000
+    detach_fraction: float = 0.05
+    relax_iterations: int = 3000
+
+    def __post_init__(self):
+        for name in ("n_elements", "easy_iterations", "max_iterations", "max_steps",
+                     "max_newton", "relax_iterations"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+                raise ValueError(f"solver.{name} must be an integer >= 1, got {v!r}")
+        for name in ("du_max", "tolerance", "gap_guard", "u_max"):
+            _finite_positive(f"solver.{name}", getattr(self, name))
+        if self.du_min is None:
+            object.__setattr__(self, "du_min", self.du_max / 64.0)
+        _finite_positive("solver.du_min", self.du_min)
+        if self.du_min > self.du_max:
+            raise ValueError(f"solver.du_min must be <= du_max = {self.du_max}, "
+                             f"got {self.du_min!r}")
+        if not (isinstance(self.growth, (int, float)) and self.growth >= 1.0):
+            raise ValueError(f"solver.growth must be >= 1, got {self.growth!r}")
+        if not (0.0 < self.detach_fraction < 1.0):
+            raise ValueError(f"solver.detach_fraction must be in (0, 1), "
+                             f"got {self.detach_fraction!r}")
+        if not self.gap_guard < 1.0:
+            raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class PeelSetup:
+    """Everything one peel needs.
+
+    Attributes
+    ----------
+    strip : Strip
+    material : Material
+    adhesion : Adhesion
+    solver : Solver
+    snapshot_u : tuple of float
+        Lifts at which deformed configurations are stored (the first equilibrium at or
+        beyond each).
+    backend : {"numpy"}
+        Implementation of the element kernels and band solver.
+    """
+
+    strip: Strip
+    material: Material = field(default_factory=Material)
+    adhesion: Adhesion = field(default_factory=Adhesion)
+    solver: Solver = field(default_factory=Solver)
+    snapshot_u: tuple = ()
+    backend: str = "numpy"
+
+    def __post_init__(self):
+        for name, cls in (("strip", Strip), ("material", Material), ("adhesion", Adhesion),
+                          ("solver", Solver)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got "
+                                 f"{type(getattr(self, name)).__name__}")
+        Lc = self.adhesion.contact_length
+        if Lc is not None and Lc > self.strip.length:
+            raise ValueError(f"adhesion.contact_length must be in (0, L] = (0, "
+                             f"{self.strip.length}], got {Lc!r}")
+        snaps = tuple(float(s) for s in self.snapshot_u)
+        if any(not math.isfinite(s) or s < 0 for s in snaps):
+            raise ValueError(f"snapshot_u must be finite lifts >= 0, got {self.snapshot_u!r}")
+        object.__setattr__(self, "snapshot_u", snaps)
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {tuple(BACKENDS)}, got {self.backend!r}")
+
+    @property
+    def contact_length(self):
+        Lc = self.adhesion.contact_length
+        return 0.5 * self.strip.length if Lc is None else Lc
+
+    def with_options(self, **changes):
+        """Copy with solver / adhesion fields changed by name (e.g. ``n_elements=400``)."""
+        solver_names = {f.name for f in fields(Solver)}
+        adh_names = {f.name for f in fields(Adhesion)}
+        s, a, top = {}, {}, {}
+        for k, v in changes.items():
+            if k in solver_names:
+                s[k] = v
+            elif k in adh_names:
+                a[k] = v
+            elif k in ("snapshot_u", "backend", "strip", "material"):
+                top[k] = v
+            else:
+                raise ValueError(f"unknown option {k!r}; allowed: "
+                                 f"{sorted(solver_names | adh_names)}")
+        solver = self.solver
+        if s:
+            if "du_max" in s and "du_min" not in s:
+                s["du_min"] = None
+            solver = replace(Solver(**{f.name: getattr(self.solver, f.name)
+                                       for f in fields(Solver)}), **s)
+        return replace(self, solver=solver, adhesion=replace(self.adhesion, **a), **top)
+
+    @classmethod
+    def from_dict(cls, d):
+        """Build a setup from a mapping (the config boundary: quantities with units allowed).
+
+        Keys: ``strip`` (``height``, ``width``, ``length``), ``material`` (``E``, ``nu``,
+        ``shear_factor``), ``adhesion`` (``hamaker``, ``r0``, ``contact_length``, ...),
+        ``solver`` (see :class:`Solver`), ``snapshot_u``, ``backend``.  Lengths may be
+        given as ``"200 nm"``, the Hamaker constant as ``"1e-19 J"``, E as ``"2 GPa"``
+        (E other than 2 GPa rescales nothing: the model is in E units, so it must be 1).
+        """
+        allowed = {"strip", "material", "adhesion", "solver", "snapshot_u", "backend"}
+        unknown = set(d) - allowed
+        if unknown:
+            raise ValueError(f"unknown setup key(s) {sorted(unknown)}; allowed: "
+                             f"{sorted(allowed)}")
+        sd = dict(d.get("strip", {}))
+        L = units.nondimensional(sd.pop("length", 200.0), "length", "strip.length")
+        conv = lambda v, n: (v if callable(v) else [units.nondimensional(x, "length",
+                                                                        f"strip.{n}")
+                                                    for x in v])
+        strip = Strip(conv(sd.pop("height"), "height"), conv(sd.pop("width"), "width"), L)
+        if sd:
+            raise ValueError(f"unknown strip key(s) {sorted(sd)}; allowed: height, width, length")
+        md = dict(d.get("material", {}))
+        if "E" in md:
+            E = units.nondimensional(md["E"], "stress", "material.E")
+            if abs(E - 1.0) > 1e-12:
+                raise ValueError(f"material.E must be 2 GPa (the unit of stress), got "
+                                 f"{md['E']!r}")
+            md["E"] = 1.0
+        ad = dict(d.get("adhesion", {}))
+        if "hamaker" in ad:
+            ad["hamaker"] = units.nondimensional(ad["hamaker"], "energy", "adhesion.hamaker")
+        for k in ("r0", "contact_length"):
+            if ad.get(k) is not None:
+                ad[k] = units.nondimensional(ad[k], "length", f"adhesion.{k}")
+        sv = dict(d.get("solver", {}))
+        for k in ("du_max", "du_min", "u_max"):
+            if sv.get(k) is not None:
+                sv[k] = units.nondimensional(sv[k], "length", f"solver.{k}")
+        for part, cls_, dd in (("material", Material, md), ("adhesion", Adhesion, ad),
+                               ("solver", Solver, sv)):
+            names = {f.name for f in fields(cls_)}
+            bad = set(dd) - names
+            if bad:
+                raise ValueError(f"unknown {part} key(s) {sorted(bad)}; allowed: "
+                                 f"{sorted(names)}")
+        return cls(strip, Material(**md), Adhesion(**ad), Solver(**sv),
+                   tuple(d.get("snapshot_u", ())), d.get("backend", "numpy"))
+
+
+# ---------------------------------------------------------------------------------------
+# Result
+
+
+@dataclass(frozen=True, eq=False)
+class Snapshot:
+    """A deformed configuration.
+
+    Attributes
+    ----------
+    u : float
+        Lift.
+    axis : ndarray, shape (n_nodes, 2)
+        Axis positions (x, y).
+    lower_surface : ndarray, shape (n_nodes, 2)
+        Lower-edge positions.
+    rotation : ndarray, shape (n_nodes,)
+        Section rotations theta.
+    """
+
+    u: float
+    axis: np.ndarray
+    lower_surface: np.ndarray
+    rotation: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PeelResult:
+    """Outcome of one peel (L0 / E units).
+
+    Path arrays (one entry per equilibrium state, landed states after snaps included):
+    ``u``, ``peel_force`` P(u), ``internal_energy`` Pi_int(u), ``adhesion_energy`` Pi_adh(u).
+
+    Scalars: ``external_work`` Pi_ext^inf, ``max_internal_energy`` Pi_int^max,
+    ``contact_energy`` Pi_c^inf = w_adh A_c, ``u_detach`` u_inf, ``max_peel_force`` P_max;
+    ``status`` ("detached" or "failed") with ``reason``; counts ``n_steps``, ``n_snaps``,
+    ``n_newton`` (linear solves, relaxation included), ``n_relax``.
+    """
+
+    u: np.ndarray
+    peel_force: np.ndarray
+    internal_energy: np.ndarray
+    adhesion_energy: np.ndarray
+    snapshots: tuple
+    external_work: float
+    max_internal_energy: float
+    contact_energy: float
+    u_detach: float
+    max_peel_force: float
+    status: str
+    reason: str
+    n_steps: int
+    n_snaps: int
+    n_newton: int
+    n_relax: int
+
+    @property
+    def detached(self):
+        return self.status == "detached"
+
+    def column(self, name):
+        """Value of a file column (see :data:`COLUMNS`)."""
+        return getattr(self, COLUMNS[name])
+
+
+# ---------------------------------------------------------------------------------------
+# Simulation
+
+
+def build_model(setup):
+    """The FE model of a setup (numpy backend)."""
+    H_of, W_of = setup.strip.functions()
+    L = setup.strip.length
+    S = np.linspace(0.0, L, setup.solver.n_elements + 1)
+    a, m = setup.adhesion, setup.material
+    return StripModel(S, H_of, W_of, E=m.E, nu=m.nu, shear_factor=m.shear_factor,
+                      hamaker=a.hamaker, r0=a.r0, contact_start=L - setup.contact_length,
+                      section_law=a.section_law, contact_forces=a.contact_forces,
+                      n_gauss=a.n_gauss)
+
+
+def contact_energy(setup, model=None):
+    """``Pi_c^inf = w_adh A_c`` with ``A_c`` the width integrated over the adhesive part.
+
+    Uses the model's adhesion quadrature (exact for the piecewise-linear widths of design
+    meshes whose nodes the FE mesh contains).
+    """
+    model = model or build_model(setup)
+    a = setup.adhesion
+    A_c = float(model.points.weight @ model.points.W)
+    return vdw.work_of_adhesion(a.hamaker, a.r0) * A_c
+
+
+def _build_numpy(setup):
+    return build_model(setup), None
+
+
+BACKENDS = {"numpy": _build_numpy}
+
+
+def simulate(setup):
+    """Peel the strip of ``setup`` to detachment.
+
+    Returns a :class:`PeelResult`; a strip that cannot be peeled within the budget gets
+    ``status == "failed"`` with the reason (no exception, no NaN).
+
+    Raises
+    ------
+    ValueError
+        Only for a setup the model cannot represent (e.g. ``|H'| >= 2``).
+    """
+    model, solve_band = BACKENDS[setup.backend](setup)
+    Pc = contact_energy(setup, model)
+    driver = PeelDriver(model, setup.solver, Pc, setup.snapshot_u, solve_band)
+    rec = driver.run()
+    snaps = []
+    for u, q in rec.snapshots:
+        snaps.append(Snapshot(u, np.stack([q[0::3], q[1::3]], axis=-1),
+                              model.lower_surface(q), q[2::3].copy()))
+    P = np.asarray(rec.peel_force)
+    ok = rec.status == "detached"
+    return PeelResult(
+        u=np.asarray(rec.u), peel_force=P,
+        internal_energy=np.asarray(rec.internal_energy),
+        adhesion_energy=np.asarray(rec.adhesion_energy), snapshots=tuple(snaps),
+        external_work=float(rec.external_work),
+        max_internal_energy=float(rec.max_internal_energy), contact_energy=float(Pc),
+        u_detach=float(rec.u_detach) if ok else float(rec.u[-1] if rec.u else 0.0),
+        max_peel_force=float(P.max()) if P.size else 0.0,
+        status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
+        n_newton=rec.n_newton, n_relax=rec.n_relax)
