@@ -17,10 +17,10 @@ from typing import Callable
 import numpy as np
 
 from . import units
-from .fem.model import StripModel
+from .fem.model import REFERENCE_SECTIONS, StripModel
 from .physics import adhesion as vdw
 from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS
-from .solve.path import PeelDriver
+from .solve.path import END_ROTATIONS, PeelDriver
 
 #: File column -> PeelResult attribute (all energies in E L0^3, forces in E L0^2).
 COLUMNS = {
@@ -188,6 +188,8 @@ class Solver:
     max_newton     100000   budget: Newton iterations in total
     detach_fraction 0.05    detached when |Pi_adh| < this * w_adh A_c
     relax_iterations 3000   pseudo-transient iterations at a fold
+    end_rotation   "free"   rotation of the lifted end: "free" or "clamped"
+    reference_sections "vertical" stress-free sections: "vertical" or "normal"
     ============== ======== ====================================================
     """
 
@@ -204,6 +206,8 @@ class Solver:
     max_newton: int = 100000
     detach_fraction: float = 0.05
     relax_iterations: int = 3000
+    end_rotation: str = "free"
+    reference_sections: str = "vertical"
 
     def __post_init__(self):
         for name in ("n_elements", "easy_iterations", "max_iterations", "max_steps",
@@ -226,6 +230,12 @@ class Solver:
                              f"got {self.detach_fraction!r}")
         if not self.gap_guard < 1.0:
             raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
+        if self.end_rotation not in END_ROTATIONS:
+            raise ValueError(f"solver.end_rotation must be one of {END_ROTATIONS}, "
+                             f"got {self.end_rotation!r}")
+        if self.reference_sections not in REFERENCE_SECTIONS:
+            raise ValueError(f"solver.reference_sections must be one of {REFERENCE_SECTIONS}, "
+                             f"got {self.reference_sections!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -426,7 +436,7 @@ def build_model(setup):
     return StripModel(S, H_of, W_of, E=m.E, nu=m.nu, shear_factor=m.shear_factor,
                       hamaker=a.hamaker, r0=a.r0, contact_start=L - setup.contact_length,
                       section_law=a.section_law, contact_forces=a.contact_forces,
-                      n_gauss=a.n_gauss)
+                      n_gauss=a.n_gauss, reference_sections=setup.solver.reference_sections)
 
 
 def contact_energy(setup, model=None):

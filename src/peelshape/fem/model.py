@@ -50,11 +50,17 @@ class AdhesionPoints:
         return self.element.shape[0]
 
 
-def reference_axis(S, H, r_eq):
-    """Stress-free reference axis with a flat lower surface and vertical sections (SPEC §2).
+REFERENCE_SECTIONS = ("vertical", "normal")
 
-    The axis sits at ``Y = r_eq + H/2``; ``S`` is its arc length, so
-    ``dX = sqrt(dS^2 - dY^2)`` per element.
+
+def reference_axis(S, H, r_eq, sections="vertical"):
+    """Stress-free reference axis with a flat lower surface (SPEC §2).
+
+    With ``vertical`` sections (the default) the axis sits at ``Y = r_eq + H/2`` and the
+    sections have ``theta = 0``.  With ``normal`` sections (a modelling alternative, kept to
+    measure its effect) each section is perpendicular to the axis, ``theta_0 = atan(dY/dX)``
+    at the nodes, and the axis sits at ``Y = r_eq + H/2 cos(theta_0)`` so that the lower
+    edge stays flat.  ``S`` is the arc length of the axis: ``dX = sqrt(dS^2 - dY^2)``.
 
     Parameters
     ----------
@@ -64,27 +70,42 @@ def reference_axis(S, H, r_eq):
         Section height at the nodes.
     r_eq : float
         Equilibrium gap.
+    sections : {"vertical", "normal"}
 
     Returns
     -------
-    X, Y : ndarray, shape (n_nodes,)
+    X, Y, theta : ndarray, shape (n_nodes,)
 
     Raises
     ------
     ValueError
         If ``|dH/dS| >= 2`` on an element: no axis with arc length S exists.
     """
+    if sections not in REFERENCE_SECTIONS:
+        raise ValueError(f"reference_sections must be one of {REFERENCE_SECTIONS}, "
+                         f"got {sections!r}")
     dS = np.diff(S)
-    Y = r_eq + 0.5 * H
-    dY = np.diff(Y)
-    slope = np.abs(dY / dS)
+    slope = np.abs(0.5 * np.diff(H) / dS)
     if np.any(slope >= 1.0):
         e = int(np.argmax(slope))
         raise ValueError(
             f"height: |dH/dS| must be < 2 everywhere (the reference axis Y = r_eq + H/2 needs "
             f"|dY/dS| < 1), got |dH/dS| = {2 * slope[e]:.4g} on S in [{S[e]:.4g}, {S[e + 1]:.4g}]")
-    X = np.concatenate([[0.0], np.cumsum(np.sqrt(dS**2 - dY**2))])
-    return X, Y
+    theta = np.zeros_like(S)
+    for _ in range(1 if sections == "vertical" else 20):
+        Y = r_eq + 0.5 * H * np.cos(theta)
+        dY = np.diff(Y)
+        if np.any(np.abs(dY) >= dS):
+            raise ValueError("height: the normal-section reference axis is too steep")
+        dX = np.sqrt(dS**2 - dY**2)
+        if sections == "normal":
+            t_el = np.arctan2(dY, dX)
+            new = np.concatenate([[t_el[0]], 0.5 * (t_el[:-1] + t_el[1:]), [t_el[-1]]])
+            if np.max(np.abs(new - theta)) < 1e-15:
+                break
+            theta = new
+    X = np.concatenate([[0.0], np.cumsum(dX)])
+    return X, Y, theta
 
 
 def adhesion_points(S, H_of, W_of, contact_start, n_gauss):
@@ -125,11 +146,13 @@ class StripModel:
         See :mod:`peelshape.physics.adhesion`.
     n_gauss : int
         Adhesion quadrature points per element.
+    reference_sections : {"vertical", "normal"}
+        See :func:`reference_axis`.
     """
 
     def __init__(self, S, H_of, W_of, *, E=1.0, nu=0.2, shear_factor=5.0 / 6.0,
                  hamaker=0.05, r0=0.4, contact_start=None, section_law="exact",
-                 contact_forces="potential", n_gauss=4):
+                 contact_forces="potential", n_gauss=4, reference_sections="vertical"):
         S = np.asarray(S, float)
         self.S = S
         self.n_nodes = S.shape[0]
@@ -141,19 +164,18 @@ class StripModel:
         self.section_law, self.contact_forces = section_law, contact_forces
         self.H_nodes = np.asarray(H_of(S), float)
         self.W_nodes = np.asarray(W_of(S), float)
-        X, Y = reference_axis(S, self.H_nodes, self.r_eq)
+        X, Y, T = reference_axis(S, self.H_nodes, self.r_eq, reference_sections)
         q0 = np.zeros(self.ndof)
-        q0[0::3], q0[1::3] = X, Y
+        q0[0::3], q0[1::3], q0[2::3] = X, Y, T
         self.q_ref = q0
         Sm = 0.5 * (S[:-1] + S[1:])
         self.stiffness = beam.section_stiffness(np.asarray(H_of(Sm), float),
                                                 np.asarray(W_of(Sm), float), E, nu, shear_factor)
-        dY = np.diff(Y)
-        self.ref_strain = np.stack([np.diff(X) / self.length - 1.0, dY / self.length,
-                                    np.zeros(self.n_el)], axis=-1)
+        # Reference strains: the strains of the stress-free configuration q_ref.
+        self.ref_strain = beam.strains(q0[self.edofs_of(self.n_el)], self.length)
         # Element dof indices (n_el, 6) and their positions in the flattened band storage
         # ab[BW + i - j, j] = K[i, j] (scipy.linalg.solve_banded layout).
-        self.edofs = 3 * np.arange(self.n_el)[:, None] + np.arange(6)[None, :]
+        self.edofs = self.edofs_of(self.n_el)
         rows = self.edofs[:, :, None]
         cols = self.edofs[:, None, :]
         self._band_index = ((BANDWIDTH + rows - cols) * self.ndof + cols).ravel()
@@ -165,6 +187,11 @@ class StripModel:
             # Adhesion acts on (y, theta) of both nodes: local dofs 1, 2, 4, 5.
             self._adh_elems = np.unique(self.points.element)
             self._adh_rows = self._adh_elems[:, None]
+
+    @staticmethod
+    def edofs_of(n_el):
+        """(n_el, 6) global dof indices of the elements."""
+        return 3 * np.arange(n_el)[:, None] + np.arange(6)[None, :]
 
     # -- state helpers ------------------------------------------------------------------
 

@@ -23,8 +23,9 @@ from scipy.linalg import solve_banded
 
 from ..fem.model import BANDWIDTH, apply_dirichlet, band_column
 
-#: Dofs held by the support: x and y of node 0 (y is the prescribed one).
-FIXED = (0, 1)
+#: Dofs held by the support: x and y of node 0 (y is the prescribed one), and its rotation
+#: too when the end is clamped.
+END_ROTATIONS = ("free", "clamped")
 PRESCRIBED = 1
 
 # Sections of the thick law must keep cos(theta) above this at adhesion points: the law
@@ -85,8 +86,9 @@ class PeelDriver:
         self.contact_energy = contact_energy
         self.snapshot_u = sorted(float(s) for s in snapshot_u)
         self.solve_band = solve_band or solve_band_scipy
+        self.fixed = [0, 1] if options.end_rotation == "free" else [0, 1, 2]
         self.free = np.ones(model.ndof, bool)
-        self.free[list(FIXED)] = False
+        self.free[self.fixed] = False
         self.gap_min = options.gap_guard * model.r_eq
         self.rec = PathRecord([], [], [], [], [])
         self._work, self._landing = 0.0, None
@@ -98,16 +100,16 @@ class PeelDriver:
         i, col = band_column(ab, PRESCRIBED)
         rhs = np.zeros(self.model.ndof)
         rhs[i] = -col
-        rhs[list(FIXED)] = 0.0
+        rhs[self.fixed] = 0.0
         rhs[PRESCRIBED] = 1.0
-        return self.solve_band(apply_dirichlet(ab, FIXED), rhs)
+        return self.solve_band(apply_dirichlet(ab, self.fixed), rhs)
 
     def _correction(self, ab, R, shift=None):
         rhs = -R
-        rhs[list(FIXED)] = 0.0
+        rhs[self.fixed] = 0.0
         if shift is not None:
             ab[BANDWIDTH] += shift
-        return self.solve_band(apply_dirichlet(ab, FIXED), rhs)
+        return self.solve_band(apply_dirichlet(ab, self.fixed), rhs)
 
     def _admissible(self, q):
         if not np.all(np.isfinite(q)):

@@ -1,0 +1,753 @@
+"""Strip geometry: design meshes, volume, curvature, constraints, benchmark shapes.
+
+Pure numpy (no pymoo): the optimisation layers build on this module, the simulator may use
+:func:`volume` and the benchmark shapes.
+
+Conventions (SPEC §4, §5)
+-------------------------
+* A *curve* is a vector of ``n`` nodal values ``F_1..F_n`` on an equal-element optimisation
+  mesh of ``n - 1`` elements of length ``L_opt = L / (n - 1)``, interpolated linearly.
+* A *genome* is ``k`` curves stored flat, curve after curve: for the strip (``k = 2``)
+  ``X = [H_1..H_n, W_1..W_n]``, shape ``(..., 2n)``. Internally the operators use the curve
+  view ``C``, shape ``(..., k, n)``; :meth:`GenomeSpace.to_curves` / :meth:`GenomeSpace.to_genome`
+  convert (a reshape, no copy).
+* Constraints are expressed as ``G <= 0`` (pymoo convention), each normalised by its bound.
+
+Tolerance (SPEC §5 "Tolerance")
+-------------------------------
+Every constraint check in the package (sampling, operators, problems, tests) goes through
+:data:`CONSTRAINT_RTOL`: a check ``a <= b`` passes if ``a <= b + CONSTRAINT_RTOL * max(|b|, 1)``
+(and ``a >= b`` if ``a >= b - CONSTRAINT_RTOL * max(|b|, 1)``); see :func:`tolerance`.
+:meth:`GenomeSpace.constraint_values` already contains this slack, so ``G <= 0`` there is the
+same test as :meth:`GenomeSpace.is_feasible` (pymoo counts ``CV = sum(max(G, 0))``).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+__all__ = [
+    "CONSTRAINT_RTOL",
+    "tolerance",
+    "design_nodes",
+    "volume",
+    "second_differences",
+    "CurveSpec",
+    "ProductVolume",
+    "GenomeSpace",
+    "DesignSpace",
+    "BENCHMARK_FAMILIES",
+    "benchmark_profile",
+    "benchmark_shape",
+    "move_to_volume",
+    "move_curves_to_volume",
+]
+
+#: The one relative tolerance of every constraint check (SPEC §5 "Tolerance").
+CONSTRAINT_RTOL = 1e-9
+
+
+def tolerance(bound):
+    """Slack allowed on a constraint with bound ``b``: ``CONSTRAINT_RTOL * max(|b|, 1)``.
+
+    Parameters
+    ----------
+    bound : float or ndarray
+        The bound ``b`` of a check ``a <= b`` or ``a >= b``.
+
+    Returns
+    -------
+    float or ndarray
+        Same shape as ``bound``.
+    """
+    return CONSTRAINT_RTOL * np.maximum(np.abs(bound), 1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# meshes and measures
+# ---------------------------------------------------------------------------------------------
+
+
+def design_nodes(n_el, length):
+    """Nodal arc lengths of an equal-element mesh.
+
+    Parameters
+    ----------
+    n_el : int
+        Number of elements (>= 1).
+    length : float
+        Strip length ``L``.
+
+    Returns
+    -------
+    ndarray, shape (n_el + 1,)
+        ``S_i = i L / n_el``.
+    """
+    if int(n_el) != n_el or n_el < 1:
+        raise ValueError(f"n_el must be an integer >= 1, got {n_el!r}")
+    return np.linspace(0.0, float(length), int(n_el) + 1)
+
+
+def volume(H, W, length):
+    """Exact volume of a strip with linearly interpolated H and W (SPEC §4).
+
+    ``V = sum_e L_e / 6 (2 H_a W_a + H_a W_b + H_b W_a + 2 H_b W_b)`` over the elements
+    ``(a, b)`` of the equal-element mesh: the exact integral of the product of the two
+    piecewise-linear interpolants. This formula, and no other, is used for the volume
+    constraint, the benchmark ``c_H`` and every reported ``V / V_max``.
+
+    Parameters
+    ----------
+    H, W : array_like, shape (..., n)
+        Nodal heights and widths (broadcast against each other), ``n >= 2``.
+    length : float
+        Strip length ``L``; ``L_e = L / (n - 1)``.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Volume per batch entry.
+    """
+    H, W = np.broadcast_arrays(np.asarray(H, dtype=float), np.asarray(W, dtype=float))
+    n = H.shape[-1]
+    if n < 2:
+        raise ValueError(f"volume needs at least 2 nodes per curve, got {n}")
+    L_e = float(length) / (n - 1)
+    Ha, Hb, Wa, Wb = H[..., :-1], H[..., 1:], W[..., :-1], W[..., 1:]
+    return L_e / 6.0 * np.sum(2 * Ha * Wa + Ha * Wb + Hb * Wa + 2 * Hb * Wb, axis=-1)
+
+
+def second_differences(F, length):
+    """Discrete curvature measure ``|F_{i+1} - 2 F_i + F_{i-1}| / L_opt²`` (SPEC §4).
+
+    Parameters
+    ----------
+    F : array_like, shape (..., n)
+        Nodal values.
+    length : float
+        Curve length; ``L_opt = length / (n - 1)``.
+
+    Returns
+    -------
+    ndarray, shape (..., n - 2)
+        One value per interior node ``i = 2..n-1`` (empty for ``n < 3``).
+    """
+    F = np.asarray(F, dtype=float)
+    n = F.shape[-1]
+    if n < 3:
+        return np.zeros(F.shape[:-1] + (0,))
+    L_opt = float(length) / (n - 1)
+    return np.abs(F[..., 2:] - 2.0 * F[..., 1:-1] + F[..., :-2]) / L_opt**2
+
+
+# ---------------------------------------------------------------------------------------------
+# generic genome description: k curves x n nodes
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_finite(name, value):
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CurveSpec:
+    """Bounds of one curve of the genome.
+
+    Parameters
+    ----------
+    lower, upper : float
+        Box ``lower <= F_i <= upper`` (``lower < upper``).
+    curv_max : float or None
+        Bound ``F''_max`` on ``|F_{i+1} - 2 F_i + F_{i-1}| / L_opt²``; None: no curvature
+        constraint (the eq. (22) check).
+    name : str
+        Label used in messages and logs (``"H"``, ``"W"``, ``"x"``).
+    """
+
+    lower: float
+    upper: float
+    curv_max: float | None = None
+    name: str = "F"
+
+    def __post_init__(self):
+        _check_finite(f"{self.name} lower bound", self.lower)
+        _check_finite(f"{self.name} upper bound", self.upper)
+        if not self.lower < self.upper:
+            raise ValueError(
+                f"{self.name} bounds must satisfy lower < upper, got lower={self.lower!r}, "
+                f"upper={self.upper!r}"
+            )
+        if self.curv_max is not None:
+            _check_finite(f"{self.name} curv_max", self.curv_max)
+            if self.curv_max <= 0:
+                raise ValueError(f"{self.name} curv_max must be > 0 or None, got {self.curv_max!r}")
+
+
+@dataclass(frozen=True)
+class ProductVolume:
+    """Volume of a genome whose curves 0 and 1 are H and W: :func:`volume` (picklable).
+
+    Parameters
+    ----------
+    length : float
+        Strip length ``L``.
+    """
+
+    length: float
+
+    def __call__(self, C):
+        """Volume of curves ``C``, shape (..., 2, n) -> shape (...)."""
+        return volume(C[..., 0, :], C[..., 1, :], self.length)
+
+
+@dataclass(frozen=True)
+class GenomeSpace:
+    """``k`` curves of ``n`` nodal values with box, curvature and an optional volume bound.
+
+    This is what the operators (SPEC §5 A.1-A.3) and the repair work on; the strip problem
+    builds it from :class:`DesignSpace` (:attr:`DesignSpace.genome`), the eq. (22) check uses
+    one curve of one node with no curvature or volume constraint.
+
+    Parameters
+    ----------
+    curves : tuple of CurveSpec
+        One entry per curve, in genome order.
+    n_nodes : int
+        Nodes per curve ``n`` (>= 1).
+    spacing : float
+        Node spacing ``L_opt`` (enters the curvature measure).
+    volume_fn : callable or None
+        ``volume_fn(C)`` with ``C`` shape (..., k, n) returns shape (...). It must be
+        non-decreasing in every nodal value and at most quadratic along rays
+        ``F_min + t (F - F_min)`` (true for :class:`ProductVolume`), see
+        :func:`move_curves_to_volume`. None: no volume constraint.
+    volume_max : float or None
+        ``V_max``; required when ``volume_fn`` is given.
+    """
+
+    curves: tuple
+    n_nodes: int
+    spacing: float = 1.0
+    volume_fn: Callable | None = None
+    volume_max: float | None = None
+
+    def __post_init__(self):
+        if len(self.curves) == 0 or not all(isinstance(c, CurveSpec) for c in self.curves):
+            raise ValueError(f"curves must be a non-empty tuple of CurveSpec, got {self.curves!r}")
+        object.__setattr__(self, "curves", tuple(self.curves))
+        if isinstance(self.n_nodes, bool) or int(self.n_nodes) != self.n_nodes or self.n_nodes < 1:
+            raise ValueError(f"n_nodes must be an integer >= 1, got {self.n_nodes!r}")
+        _check_finite("spacing", self.spacing)
+        if self.spacing <= 0:
+            raise ValueError(f"spacing must be > 0, got {self.spacing!r}")
+        if (self.volume_fn is None) != (self.volume_max is None):
+            raise ValueError("volume_fn and volume_max must be given together")
+
+    # ---- sizes and bounds ---------------------------------------------------------------
+
+    @property
+    def n_curves(self):
+        """Number of curves ``k``."""
+        return len(self.curves)
+
+    @property
+    def n_var(self):
+        """Genome length ``k n``."""
+        return self.n_curves * self.n_nodes
+
+    @property
+    def has_volume(self):
+        """Whether the volume constraint is active."""
+        return self.volume_fn is not None
+
+    @property
+    def lower(self):
+        """Per-curve lower bounds, shape (k,)."""
+        return np.array([c.lower for c in self.curves], dtype=float)
+
+    @property
+    def upper(self):
+        """Per-curve upper bounds, shape (k,)."""
+        return np.array([c.upper for c in self.curves], dtype=float)
+
+    @property
+    def curv_max(self):
+        """Per-curve curvature bounds, shape (k,); ``inf`` where a curve has none."""
+        return np.array([np.inf if c.curv_max is None else c.curv_max for c in self.curves])
+
+    @property
+    def step_max(self):
+        """Per-curve bound on the change of slope per node, ``c = F''_max L_opt²``, shape (k,).
+
+        ``inf`` for curves without a curvature constraint. This is the ``c`` of SPEC §5 A.1.
+        """
+        return self.curv_max * self.spacing**2
+
+    @property
+    def xl(self):
+        """Lower bounds of the flat genome, shape (k n,)."""
+        return np.repeat(self.lower, self.n_nodes)
+
+    @property
+    def xu(self):
+        """Upper bounds of the flat genome, shape (k n,)."""
+        return np.repeat(self.upper, self.n_nodes)
+
+    @property
+    def n_curv_constr(self):
+        """Curvature constraints per constrained curve, ``max(n - 2, 0)``."""
+        return max(self.n_nodes - 2, 0)
+
+    @property
+    def n_constr(self):
+        """Length of :meth:`constraint_values`: volume (0 or 1) + ``n - 2`` per curved curve."""
+        n_curved = sum(c.curv_max is not None for c in self.curves)
+        return int(self.has_volume) + n_curved * self.n_curv_constr
+
+    # ---- layout ---------------------------------------------------------------------------
+
+    def to_curves(self, X):
+        """Curve view of genomes: shape (..., k n) -> (..., k, n)."""
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.n_var:
+            raise ValueError(f"genome must have {self.n_var} entries on its last axis, got {X.shape}")
+        return X.reshape(X.shape[:-1] + (self.n_curves, self.n_nodes))
+
+    def to_genome(self, C):
+        """Flat genomes from curves: shape (..., k, n) -> (..., k n)."""
+        C = np.asarray(C, dtype=float)
+        return C.reshape(C.shape[:-2] + (self.n_var,))
+
+    # ---- measures and checks on the curve view ------------------------------------------
+
+    def volume_of(self, C):
+        """Volume of curves ``C`` (..., k, n) -> (...); zeros if there is no volume function."""
+        if self.volume_fn is None:
+            return np.zeros(np.shape(C)[:-2])
+        return np.asarray(self.volume_fn(C), dtype=float)
+
+    def _curvature_g(self, C):
+        """Normalised curvature constraints, list of arrays (..., n - 2), one per curved curve."""
+        out = []
+        for j, spec in enumerate(self.curves):
+            if spec.curv_max is None:
+                continue
+            F = C[..., j, :]
+            if self.n_nodes < 3:
+                out.append(np.zeros(F.shape[:-1] + (0,)))
+                continue
+            curv = np.abs(F[..., 2:] - 2.0 * F[..., 1:-1] + F[..., :-2]) / self.spacing**2
+            b = spec.curv_max
+            out.append((curv - b - tolerance(b)) / b)
+        return out
+
+    def _volume_g(self, C):
+        """Normalised volume constraint, shape (...) (only when :attr:`has_volume`)."""
+        b = self.volume_max
+        return (self.volume_of(C) - b - tolerance(b)) / b
+
+    def box_ok(self, C):
+        """Box check within the tolerance, (..., k, n) -> bool (...)."""
+        lo, hi = self.lower[:, None], self.upper[:, None]
+        ok = (C >= lo - tolerance(lo)) & (C <= hi + tolerance(hi))
+        return np.all(ok, axis=(-2, -1))
+
+    def curvature_ok(self, C):
+        """Curvature check within the tolerance, (..., k, n) -> bool (...)."""
+        ok = np.ones(np.shape(C)[:-2], dtype=bool)
+        for g in self._curvature_g(C):
+            ok &= np.all(g <= 0.0, axis=-1)
+        return ok
+
+    def volume_ok(self, C):
+        """Volume check within the tolerance, (..., k, n) -> bool (...)."""
+        if not self.has_volume:
+            return np.ones(np.shape(C)[:-2], dtype=bool)
+        return self._volume_g(C) <= 0.0
+
+    def curves_feasible(self, C):
+        """Box, curvature and volume, (..., k, n) -> bool (...)."""
+        return self.box_ok(C) & self.curvature_ok(C) & self.volume_ok(C)
+
+    # ---- flat-genome interface ------------------------------------------------------------
+
+    def constraint_values(self, X):
+        """Inequality constraints ``G <= 0``, tolerance included.
+
+        Layout: ``[volume (1, if any), curvature of each curved curve (n - 2 each)]``; each
+        entry is ``(a - b - tol(b)) / b`` for the check ``a <= b``, i.e. ``V / V_max - 1`` and
+        ``curv / curv_max - 1`` less the slack of :func:`tolerance` divided by the bound.
+        The box is not part of G (it is the problem's ``xl``/``xu``).
+
+        Parameters
+        ----------
+        X : array_like, shape (..., k n)
+
+        Returns
+        -------
+        ndarray, shape (..., n_constr)
+        """
+        C = self.to_curves(X)
+        parts = []
+        if self.has_volume:
+            parts.append(self._volume_g(C)[..., None])
+        parts.extend(self._curvature_g(C))
+        if not parts:
+            return np.zeros(C.shape[:-2] + (0,))
+        return np.concatenate(parts, axis=-1)
+
+    def is_feasible(self, X):
+        """Box, curvature and volume within the tolerance, shape (..., k n) -> bool (...)."""
+        return self.curves_feasible(self.to_curves(X))
+
+
+# ---------------------------------------------------------------------------------------------
+# the strip's design space (SPEC §4, paper Table 11)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """Design space of the strip: nodal H and W on the optimisation mesh (SPEC §4).
+
+    Defaults are the paper's Table 11. Genome layout ``X = [H_1..H_n, W_1..W_n]``.
+
+    Parameters
+    ----------
+    length : float
+        Strip length ``L``.
+    n_el_opt : int
+        Optimisation-mesh elements ``n_el^opt``; ``n = n_el_opt + 1`` nodes per curve.
+    H_min, H_max, W_min, W_max : float
+        Box bounds.
+    H_curv_max, W_curv_max : float
+        Curvature bounds ``H''_max``, ``W''_max``.
+    V_max : float
+        Volume bound.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, its value and what is allowed; also when ``L H_min W_min > V_max``
+        (no design satisfies the volume bound).
+
+    Warns
+    -----
+    UserWarning
+        When ``V_max >= L H_max W_max``: the volume constraint can never be active.
+    """
+
+    length: float = 200.0
+    n_el_opt: int = 50
+    H_min: float = 8.0
+    H_max: float = 40.0
+    W_min: float = 5.0
+    W_max: float = 300.0
+    H_curv_max: float = 1.0 / 16.0
+    W_curv_max: float = 7.0 / 16.0
+    V_max: float = 6e5
+
+    def __post_init__(self):
+        for name in ("length", "H_min", "H_max", "W_min", "W_max", "H_curv_max", "W_curv_max", "V_max"):
+            _check_finite(name, getattr(self, name))
+        if isinstance(self.n_el_opt, bool) or not isinstance(self.n_el_opt, (int, np.integer)) or self.n_el_opt < 1:
+            raise ValueError(f"n_el_opt must be an integer >= 1, got {self.n_el_opt!r}")
+        if self.length <= 0:
+            raise ValueError(f"length must be > 0, got {self.length!r}")
+        for F in ("H", "W"):
+            lo, hi = getattr(self, f"{F}_min"), getattr(self, f"{F}_max")
+            if not 0 < lo < hi:
+                raise ValueError(f"{F}_min must be > 0 and < {F}_max, got {F}_min={lo!r}, {F}_max={hi!r}")
+            if getattr(self, f"{F}_curv_max") <= 0:
+                raise ValueError(
+                    f"{F}_curv_max must be > 0, got {getattr(self, f'{F}_curv_max')!r}"
+                )
+        v_floor = self.length * self.H_min * self.W_min
+        if self.V_max <= 0 or v_floor > self.V_max:
+            raise ValueError(
+                f"V_max must be >= L*H_min*W_min = {v_floor!r} (the smallest possible volume), "
+                f"got V_max={self.V_max!r}: no design would satisfy the volume constraint"
+            )
+        v_ceiling = self.length * self.H_max * self.W_max
+        if self.V_max >= v_ceiling:
+            warnings.warn(
+                f"V_max={self.V_max!r} >= L*H_max*W_max = {v_ceiling!r}: the volume constraint "
+                "is inactive",
+                UserWarning,
+                stacklevel=3,
+            )
+
+    # ---- sizes ---------------------------------------------------------------------------
+
+    @property
+    def n_nodes(self):
+        """Nodes per curve ``n = n_el_opt + 1``."""
+        return int(self.n_el_opt) + 1
+
+    @property
+    def n_var(self):
+        """Genome length ``2 n``."""
+        return 2 * self.n_nodes
+
+    @property
+    def n_constr(self):
+        """Number of inequality constraints ``1 + 2 (n - 2)``."""
+        return self.genome.n_constr
+
+    @property
+    def element_length(self):
+        """``L_opt = L / n_el_opt``."""
+        return self.length / self.n_el_opt
+
+    @property
+    def nodes(self):
+        """Nodal arc lengths ``S``, shape (n,)."""
+        return design_nodes(self.n_el_opt, self.length)
+
+    @property
+    def genome(self):
+        """The :class:`GenomeSpace` the operators work on (curves H then W, with volume)."""
+        return GenomeSpace(
+            curves=(
+                CurveSpec(self.H_min, self.H_max, self.H_curv_max, "H"),
+                CurveSpec(self.W_min, self.W_max, self.W_curv_max, "W"),
+            ),
+            n_nodes=self.n_nodes,
+            spacing=self.element_length,
+            volume_fn=ProductVolume(self.length),
+            volume_max=self.V_max,
+        )
+
+    @property
+    def xl(self):
+        """Lower bounds of ``X``, shape (2n,)."""
+        return self.genome.xl
+
+    @property
+    def xu(self):
+        """Upper bounds of ``X``, shape (2n,)."""
+        return self.genome.xu
+
+    # ---- layout --------------------------------------------------------------------------
+
+    def split(self, X):
+        """``(H, W)`` from genomes ``X`` shape (..., 2n); each (..., n) (views)."""
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.n_var:
+            raise ValueError(f"X must have {self.n_var} entries on its last axis, got {X.shape}")
+        return X[..., : self.n_nodes], X[..., self.n_nodes :]
+
+    def join(self, H, W):
+        """Genomes from ``H``, ``W`` shape (..., n) -> (..., 2n)."""
+        H, W = np.broadcast_arrays(np.asarray(H, dtype=float), np.asarray(W, dtype=float))
+        return np.concatenate([H, W], axis=-1)
+
+    # ---- measures and checks -------------------------------------------------------------
+
+    def volume(self, X):
+        """Volume of genomes ``X`` (..., 2n) -> (...) by the exact formula of SPEC §4."""
+        H, W = self.split(X)
+        return volume(H, W, self.length)
+
+    def constraint_values(self, X):
+        """``G <= 0`` feasible, shape (..., 1 + 2 (n - 2)), tolerance included.
+
+        Layout ``[volume (1), H curvature (n - 2), W curvature (n - 2)]``, normalised as
+        ``V / V_max - 1`` and ``curv / curv_max - 1`` (less the slack of :func:`tolerance`
+        divided by the bound). See :meth:`GenomeSpace.constraint_values`.
+        """
+        return self.genome.constraint_values(X)
+
+    def is_feasible(self, X):
+        """Box, curvature and volume within :data:`CONSTRAINT_RTOL`, (..., 2n) -> bool (...)."""
+        return self.genome.is_feasible(X)
+
+
+# ---------------------------------------------------------------------------------------------
+# volume fallback (SPEC §5 "Retry budgets")
+# ---------------------------------------------------------------------------------------------
+
+
+def move_curves_to_volume(C, space):
+    """Shrink all curves towards their minima until the volume bound holds (SPEC §5).
+
+    ``F <- F_min + t (F - F_min)`` for every curve with one ``t`` per genome, the largest in
+    ``[0, 1]`` with ``V <= V_max``. Scaling the deviation from a constant keeps box and
+    curvature (second differences scale by ``t <= 1``). ``V(t)`` is quadratic in ``t`` for the
+    strip's bilinear volume: its coefficients come from ``V`` at ``t = 0, 1/2, 1`` and the root
+    in closed form; the result is then re-checked with the shared tolerance and ``t`` bisected
+    down where round-off (or a volume that is not quadratic) made it fail.
+
+    Parameters
+    ----------
+    C : array_like, shape (..., k, n)
+        Curves, assumed to lie in the box (``F >= F_min``).
+    space : GenomeSpace
+
+    Returns
+    -------
+    ndarray, shape (..., k, n)
+        New array; unchanged entries where the volume already holds or there is no volume
+        constraint. If even ``t = 0`` violates the bound (impossible for a validated
+        :class:`DesignSpace`), ``t = 0`` is returned.
+    """
+    C = np.array(C, dtype=float, copy=True)
+    if not space.has_volume:
+        return C
+    batch = C.shape[:-2]
+    Cf = C.reshape((-1,) + C.shape[-2:])
+    fmin = space.lower[:, None]
+    dev = Cf - fmin
+    v_max = space.volume_max
+    limit = v_max + tolerance(v_max)
+
+    def vol(t):
+        return space.volume_of(fmin + t[:, None, None] * dev)
+
+    ones = np.ones(len(Cf))
+    v1 = vol(ones)
+    bad = v1 > limit
+    if np.any(bad):
+        idx = np.flatnonzero(bad)
+        dv = dev[idx]
+
+        def vol_sub(t):
+            return space.volume_of(fmin + t[:, None, None] * dv)
+
+        m = len(idx)
+        v0 = vol_sub(np.zeros(m))
+        vh = vol_sub(np.full(m, 0.5))
+        va = v1[idx]
+        # V(t) = v0 + b t + a t²  through t = 0, 1/2, 1
+        a = 2.0 * (va - 2.0 * vh + v0)
+        b = va - v0 - a
+        r = np.maximum(v_max - v0, 0.0)  # >= 0 for a feasible setting
+        disc = np.sqrt(np.maximum(b * b + 4.0 * a * r, 0.0))
+        denom = b + disc
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # stable form of the positive root of a t² + b t - r = 0
+            t = np.where(denom > 0, 2.0 * r / np.where(denom > 0, denom, 1.0), 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        # guard: round-off may leave V a hair above the limit; bisect between t = 0 (feasible
+        # for a valid setting) and t, keeping the feasible end
+        ok = vol_sub(t) <= limit
+        if not np.all(ok):
+            lo, hi = np.zeros(m), t.copy()
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                ok_mid = vol_sub(mid) <= limit
+                lo = np.where(ok_mid, mid, lo)
+                hi = np.where(ok_mid, hi, mid)
+            t = np.where(ok, t, lo)
+        Cf[idx] = fmin + t[:, None, None] * dv
+    return Cf.reshape(batch + C.shape[-2:])
+
+
+def move_to_volume(H, W, space):
+    """The volume fallback of SPEC §5 for the strip: see :func:`move_curves_to_volume`.
+
+    Parameters
+    ----------
+    H, W : array_like, shape (..., n)
+    space : DesignSpace
+
+    Returns
+    -------
+    H, W : ndarray, shape (..., n)
+        ``F_min + t (F - F_min)`` with the largest ``t`` in [0, 1] giving ``V <= V_max``.
+    """
+    H, W = np.broadcast_arrays(np.asarray(H, dtype=float), np.asarray(W, dtype=float))
+    C = move_curves_to_volume(np.stack([H, W], axis=-2), space.genome)
+    return C[..., 0, :], C[..., 1, :]
+
+
+# ---------------------------------------------------------------------------------------------
+# the 25 benchmark shapes (SPEC §3, paper Sect. 4.1)
+# ---------------------------------------------------------------------------------------------
+
+#: The five curve families, in the order of SPEC §3.
+BENCHMARK_FAMILIES = ("I", "II", "III", "IV", "V")
+
+
+def benchmark_profile(family, c, d, S, length):
+    """One benchmark curve ``F^(family)(S)`` (SPEC §3).
+
+    ``F^(I) = c - d cos(pi S/L) L/2``, ``F^(II) = c + d (S - L/2)``, ``F^(III) = c``,
+    ``F^(IV) = c - d (S - L/2)``, ``F^(V) = c + d cos(pi S/L) L/2``.
+
+    Parameters
+    ----------
+    family : {"I", "II", "III", "IV", "V"}
+    c, d : float
+        The family parameters ``c_F``, ``d_F``.
+    S : array_like, shape (m,)
+        Arc lengths.
+    length : float
+        Strip length ``L``.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    S = np.asarray(S, dtype=float)
+    L = float(length)
+    if family == "I":
+        return c - d * np.cos(np.pi * S / L) * 0.5 * L
+    if family == "II":
+        return c + d * (S - 0.5 * L)
+    if family == "III":
+        return np.full_like(S, float(c))
+    if family == "IV":
+        return c - d * (S - 0.5 * L)
+    if family == "V":
+        return c + d * np.cos(np.pi * S / L) * 0.5 * L
+    raise ValueError(f"family must be one of {BENCHMARK_FAMILIES}, got {family!r}")
+
+
+def benchmark_shape(
+    height_family,
+    width_family,
+    n_el_design=20,
+    length=200.0,
+    volume=7.5e5,
+    c_W=150.0,
+    d_W=0.5,
+    d_H=0.1,
+):
+    """A benchmark strip (SPEC §3): nodal H, W on the design mesh and the solved ``c_H``.
+
+    ``H = c_H + d_H g(S)`` is affine in ``c_H`` and the volume formula bilinear, so
+    ``V(c_H) = c_H V(1, W) + V(d_H g, W)`` and ``c_H`` follows exactly.
+
+    Parameters
+    ----------
+    height_family, width_family : {"I", "II", "III", "IV", "V"}
+    n_el_design : int
+        Elements of the design mesh (20 in the paper; the §3 table needs it).
+    length : float
+        Strip length ``L``.
+    volume : float
+        Target volume (7.5e5 for all 25 shapes).
+    c_W, d_W, d_H : float
+        Family parameters.
+
+    Returns
+    -------
+    S : ndarray, shape (n_el_design + 1,)
+    H, W : ndarray, shape (n_el_design + 1,)
+    c_H : float
+    """
+    # NB: the parameter named ``volume`` shadows the module function inside this body
+    vol = globals()["volume"]
+    S = design_nodes(n_el_design, length)
+    W = benchmark_profile(width_family, c_W, d_W, S, length)
+    shape = benchmark_profile(height_family, 0.0, d_H, S, length)
+    c_H = (volume - vol(shape, W, length)) / vol(np.ones_like(S), W, length)
+    H = shape + c_H
+    return S, H, W, float(c_H)

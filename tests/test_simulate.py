@@ -1,0 +1,151 @@
+"""simulate(): the reference strip against the paper, energy balance, convergence, budgets,
+bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from peelshape import Adhesion, PeelSetup, Solver, Strip, simulate
+from peelshape.physics import adhesion as vdw
+from peelshape.studies.benchmark import benchmark_setup
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return simulate(PeelSetup(Strip.uniform(), snapshot_u=(10.0, 30.0)))
+
+
+def test_reference_strip_against_the_paper(reference):
+    r = reference
+    assert r.status == "detached", r.reason
+    # SPEC §7: Pi_c^ref = 229.950 (paper), w_adh * 150 * 100 analytically
+    w = vdw.work_of_adhesion(0.05, 0.4)
+    assert r.contact_energy == pytest.approx(w * 150 * 100, rel=1e-12)
+    assert r.contact_energy == pytest.approx(229.950, rel=1e-3)
+    # Pi_ext^ref = 297.267 and Pi_int^ref = 127.587 (paper) within 2 %
+    assert r.external_work == pytest.approx(297.267, rel=0.02)
+    assert r.max_internal_energy == pytest.approx(127.587, rel=0.02)
+    # The path of SPEC §8: peak ~7.65 near u = 23, fold near u = 53 with ~1/4 of the contact
+    # energy left and P ~ 4.9 just before it.
+    k = int(np.argmax(r.peel_force))
+    assert r.max_peel_force == pytest.approx(7.65, rel=0.01)
+    assert r.u[k] == pytest.approx(23.0, abs=1.0)
+    assert r.u_detach == pytest.approx(53.0, abs=1.5)
+    before = r.adhesion_energy[-2] / r.contact_energy
+    assert -0.30 < before < -0.20
+    assert r.peel_force[-2] == pytest.approx(4.9, rel=0.05)
+    # after the snap only a trace of contact is left (the tip corner)
+    assert abs(r.adhesion_energy[-1]) < 0.05 * r.contact_energy
+    assert r.reason.startswith("remaining contact snapped off")
+    assert r.n_snaps == 0
+
+
+def test_energy_balance_along_the_path(reference):
+    """``potential`` is conservative: Pi_ext(u) = Pi_int(u) + Pi_adh(u) - Pi_adh(0)."""
+    r = reference
+    u, P = r.u[:-1], r.peel_force[:-1]           # equilibrium branch, before the final snap
+    work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(u) * (P[1:] + P[:-1]))])
+    stored = r.internal_energy[:-1] + r.adhesion_energy[:-1] - r.adhesion_energy[0]
+    # trapezoid error ~ du^2/12 int |P''|: well below 1e-3 of the total work
+    assert np.abs(work - stored).max() < 1e-3 * r.external_work
+    assert work[-1] == pytest.approx(r.external_work, rel=1e-12)
+
+
+def test_snapshots(reference):
+    s = reference.snapshots
+    assert [round(x.u) for x in s] == [10, 30]
+    assert s[0].axis.shape == (201, 2) and s[0].lower_surface.shape == (201, 2)
+    # the lifted end's axis is u above its reference height; the tip still lies on the substrate
+    y0 = vdw.equilibrium_gap(0.4) + 12.5
+    assert s[0].axis[0, 1] == pytest.approx(y0 + s[0].u, abs=1e-12)
+    assert s[0].axis[0, 0] == 0.0
+    assert s[1].lower_surface[-1, 1] < 0.5
+
+
+@pytest.mark.parametrize("shape", [("III", "III"), ("V", "I")])
+def test_mesh_and_step_convergence(shape):
+    """Pi_ext^inf and Pi_int^max move by < 0.5 % from 200 to 400 elements and from
+    du_max = 0.1 to 0.05 (SPEC §2 default accuracy)."""
+    base_setup = benchmark_setup(*shape)[0]
+    base = simulate(base_setup)
+    fine = simulate(base_setup.with_options(n_elements=400))
+    small = simulate(base_setup.with_options(du_max=0.05))
+    for other in (fine, small):
+        assert other.status == "detached"
+        assert other.external_work == pytest.approx(base.external_work, rel=5e-3)
+        assert other.max_internal_energy == pytest.approx(base.max_internal_energy, rel=5e-3)
+
+
+def test_budgets_end_in_failed_status_not_exceptions():
+    s = PeelSetup(Strip.uniform())
+    r = simulate(s.with_options(u_max=10.0))
+    assert r.status == "failed" and "u_max" in r.reason
+    assert math.isfinite(r.external_work) and math.isfinite(r.u_detach)
+    r = simulate(s.with_options(max_steps=50))
+    assert r.status == "failed" and "step budget" in r.reason
+    r = simulate(s.with_options(max_newton=100))
+    assert r.status == "failed" and "Newton budget" in r.reason
+    assert not r.detached
+
+
+def test_clamped_end_is_an_option():
+    r = simulate(PeelSetup(Strip.uniform()).with_options(end_rotation="clamped"))
+    free = simulate(PeelSetup(Strip.uniform()))
+    # SPEC §8: the clamped end roughly doubles the peak force
+    assert r.max_peel_force > 1.5 * free.max_peel_force
+
+
+@pytest.mark.parametrize("make, field", [
+    (lambda: Strip((25.0, -1.0), (150.0, 150.0)), "strip.height"),
+    (lambda: Strip((25.0, float("nan")), (150.0, 150.0)), "strip.height"),
+    (lambda: Strip((25.0, 25.0), (150.0, 0.0)), "strip.width"),
+    (lambda: Strip((25.0, 25.0, 25.0), (150.0, 150.0)), "same number"),
+    (lambda: Strip((25.0,), (150.0,)), "strip.height"),
+    (lambda: Strip.uniform(length=-3.0), "strip.length"),
+    (lambda: PeelSetup(Strip.uniform(), adhesion=Adhesion(contact_length=250.0)),
+     "contact_length"),
+    (lambda: Adhesion(contact_length=0.0), "contact_length"),
+    (lambda: Adhesion(section_law="thin"), "section_law"),
+    (lambda: Adhesion(contact_forces="moment"), "contact_forces"),
+    (lambda: Solver(n_elements=0), "n_elements"),
+    (lambda: Solver(du_max=float("nan")), "du_max"),
+    (lambda: Solver(end_rotation="fixed"), "end_rotation"),
+    (lambda: PeelSetup(Strip.uniform()).with_options(n_elemnts=10), "n_elemnts"),
+    (lambda: PeelSetup(Strip.uniform(), backend="gpu"), "backend"),
+])
+def test_bad_input_names_the_field(make, field):
+    with pytest.raises(ValueError, match=field):
+        make()
+
+
+def test_steep_profile_is_rejected_by_the_library():
+    with pytest.raises(ValueError, match="dH/dS"):
+        simulate(PeelSetup(Strip((8.0, 40.0, 8.0), (150.0, 150.0, 150.0), length=20.0)))
+
+
+def test_callable_geometry_matches_nodal():
+    nodal = simulate(PeelSetup(Strip.uniform()).with_options(n_elements=100))
+    func = simulate(PeelSetup(Strip(lambda S: np.full_like(S, 25.0),
+                                    lambda S: np.full_like(S, 150.0))).with_options(
+        n_elements=100))
+    assert func.external_work == pytest.approx(nodal.external_work, rel=1e-12)
+
+
+def test_setup_from_dict_with_units():
+    s = PeelSetup.from_dict({
+        "strip": {"height": ["25 nm", "25 nm"], "width": [150, "0.15 um"], "length": "200 nm"},
+        "adhesion": {"hamaker": "1e-19 J", "r0": "0.4 nm", "contact_length": "100 nm"},
+        "material": {"E": "2 GPa", "nu": 0.2},
+        "solver": {"du_max": "0.1 nm"},
+    })
+    np.testing.assert_allclose(s.strip.width, (150.0, 150.0), rtol=1e-14)
+    assert s.adhesion.hamaker == pytest.approx(0.05, rel=1e-12)
+    assert s.contact_length == pytest.approx(100.0)
+    assert s.solver.du_min == pytest.approx(0.1 / 64)
+    with pytest.raises(ValueError, match="adhesion.hamaker"):
+        PeelSetup.from_dict({"strip": {"height": [25, 25], "width": [150, 150]},
+                             "adhesion": {"hamaker": "1e-19 m"}})
+    with pytest.raises(ValueError, match="unknown solver key"):
+        PeelSetup.from_dict({"strip": {"height": [25, 25], "width": [150, 150]},
+                             "solver": {"dumax": 1}})
