@@ -79,7 +79,9 @@ def test_volume_rectangle_and_random_against_quadrature():
     trap = np.sum((prod[1:] + prod[:-1]) / 2 * np.diff(Sf))
     assert V[0, 0] == pytest.approx(trap, rel=1e-8)
     # broadcasting a single W against a batch of H
-    np.testing.assert_allclose(volume(H[:, 0], W[0, 0], 200.0), [volume(h, W[0, 0], 200.0) for h in H[:, 0]])
+    np.testing.assert_allclose(
+        volume(H[:, 0], W[0, 0], 200.0), [volume(h, W[0, 0], 200.0) for h in H[:, 0]]
+    )
 
 
 def test_second_differences_of_a_parabola():
@@ -158,7 +160,8 @@ def test_constraint_values_layout_and_normalisation():
     Gh, Gw = G2[1 : n - 1], G2[n - 1 :]
     # slack: tolerance(1/16) / (1/16) = 1.6e-8 in normalised units
     assert Gh[4 - 1] == pytest.approx(4 - 1, abs=1e-7)
-    assert Gh[3 - 1] == pytest.approx(2 - 1, abs=1e-7) and Gh[5 - 1] == pytest.approx(2 - 1, abs=1e-7)
+    assert Gh[3 - 1] == pytest.approx(2 - 1, abs=1e-7)
+    assert Gh[5 - 1] == pytest.approx(2 - 1, abs=1e-7)
     assert Gw[7 - 1] == pytest.approx(1 - 1, abs=1e-7)  # exactly at the bound
     assert Gw[6 - 1] == pytest.approx(0.5 - 1, abs=1e-7)
     # batch
@@ -225,7 +228,12 @@ def test_move_to_volume_hits_the_bound_with_one_t():
         assert tH[i, 0] == pytest.approx(tW[i, 0], rel=1e-12) and 0 < tH[i, 0] < 1
     # box kept, second differences scaled by t <= 1
     assert np.all(d.genome.box_ok(np.stack([H2, W2], -2)))
-    np.testing.assert_allclose(second_differences(H2, d.length), tH[:, :1] * second_differences(H, d.length), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        second_differences(H2, d.length),
+        tH[:, :1] * second_differences(H, d.length),
+        rtol=1e-9,
+        atol=1e-12,
+    )
 
 
 def test_move_to_volume_largest_t_against_bisection():
@@ -249,11 +257,13 @@ def test_benchmark_profile_formulas():
     L = 200.0
     S = np.array([0.0, 50.0, 100.0, 200.0])
     c, d = 10.0, 0.1
-    np.testing.assert_allclose(benchmark_profile("I", c, d, S, L), c - d * np.cos(np.pi * S / L) * 100)
+    I_ref = c - d * np.cos(np.pi * S / L) * 100
+    np.testing.assert_allclose(benchmark_profile("I", c, d, S, L), I_ref)
     np.testing.assert_allclose(benchmark_profile("II", c, d, S, L), [0.0, 5.0, 10.0, 20.0])
     np.testing.assert_allclose(benchmark_profile("III", c, d, S, L), 10.0)
     np.testing.assert_allclose(benchmark_profile("IV", c, d, S, L), [20.0, 15.0, 10.0, 0.0])
-    np.testing.assert_allclose(benchmark_profile("V", c, d, S, L), [20.0, 10 + 10 / np.sqrt(2), 10.0, 0.0], atol=1e-12)
+    V_ref = [20.0, 10 + 10 / np.sqrt(2), 10.0, 0.0]
+    np.testing.assert_allclose(benchmark_profile("V", c, d, S, L), V_ref, atol=1e-12)
     with pytest.raises(ValueError, match="family"):
         benchmark_profile("VI", c, d, S, L)
 

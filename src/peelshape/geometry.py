@@ -25,6 +25,7 @@ same test as :meth:`GenomeSpace.is_feasible` (pymoo counts ``CV = sum(max(G, 0))
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Callable
@@ -151,7 +152,7 @@ def second_differences(F, length):
 
 
 def _check_finite(name, value):
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if not isinstance(value, numbers.Real) or isinstance(value, bool) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
 
 
@@ -290,6 +291,11 @@ class GenomeSpace:
         return self.curv_max * self.spacing**2
 
     @property
+    def curve_bounds(self):
+        """``(lower, upper, step_max)``, each shape (k,): what the A.1 draw needs per curve."""
+        return self.lower, self.upper, self.step_max
+
+    @property
     def xl(self):
         """Lower bounds of the flat genome, shape (k n,)."""
         return np.repeat(self.lower, self.n_nodes)
@@ -316,7 +322,9 @@ class GenomeSpace:
         """Curve view of genomes: shape (..., k n) -> (..., k, n)."""
         X = np.asarray(X, dtype=float)
         if X.shape[-1] != self.n_var:
-            raise ValueError(f"genome must have {self.n_var} entries on its last axis, got {X.shape}")
+            raise ValueError(
+                f"genome must have {self.n_var} entries on its last axis, got {X.shape}"
+            )
         return X.reshape(X.shape[:-1] + (self.n_curves, self.n_nodes))
 
     def to_genome(self, C):
@@ -454,16 +462,20 @@ class DesignSpace:
     V_max: float = 6e5
 
     def __post_init__(self):
-        for name in ("length", "H_min", "H_max", "W_min", "W_max", "H_curv_max", "W_curv_max", "V_max"):
+        for name in ("length", "H_min", "H_max", "W_min", "W_max", "H_curv_max", "W_curv_max",
+                     "V_max"):
             _check_finite(name, getattr(self, name))
-        if isinstance(self.n_el_opt, bool) or not isinstance(self.n_el_opt, (int, np.integer)) or self.n_el_opt < 1:
+        n_el = self.n_el_opt
+        if isinstance(n_el, bool) or not isinstance(n_el, (int, np.integer)) or n_el < 1:
             raise ValueError(f"n_el_opt must be an integer >= 1, got {self.n_el_opt!r}")
         if self.length <= 0:
             raise ValueError(f"length must be > 0, got {self.length!r}")
         for F in ("H", "W"):
             lo, hi = getattr(self, f"{F}_min"), getattr(self, f"{F}_max")
             if not 0 < lo < hi:
-                raise ValueError(f"{F}_min must be > 0 and < {F}_max, got {F}_min={lo!r}, {F}_max={hi!r}")
+                raise ValueError(
+                    f"{F}_min must be > 0 and < {F}_max, got {F}_min={lo!r}, {F}_max={hi!r}"
+                )
             if getattr(self, f"{F}_curv_max") <= 0:
                 raise ValueError(
                     f"{F}_curv_max must be > 0, got {getattr(self, f'{F}_curv_max')!r}"
@@ -523,6 +535,14 @@ class DesignSpace:
             volume_fn=ProductVolume(self.length),
             volume_max=self.V_max,
         )
+
+    @property
+    def curve_bounds(self):
+        """``(lower, upper, step_max)`` of the curves (H, W), each shape (2,).
+
+        ``step_max = F''_max L_opt²`` is the largest change of slope per node.
+        """
+        return self.genome.curve_bounds
 
     @property
     def xl(self):

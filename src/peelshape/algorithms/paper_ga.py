@@ -153,7 +153,8 @@ class PaperGA(Algorithm):
         output=None,
         **kwargs,
     ):
-        for name, value in (("n_total", n_total), ("n_child", n_child), ("n_new", n_new), ("n_mut", n_mut)):
+        sizes = {"n_total": n_total, "n_child": n_child, "n_new": n_new, "n_mut": n_mut}
+        for name, value in sizes.items():
             if isinstance(value, bool) or int(value) != value or value < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
         if n_child % 2:
@@ -172,7 +173,8 @@ class PaperGA(Algorithm):
         if output is None:
             output = SingleObjectiveOutput()
         super().__init__(termination=termination, output=output, **kwargs)
-        self.n_total, self.n_child, self.n_new, self.n_mut = int(n_total), int(n_child), int(n_new), int(n_mut)
+        self.n_total, self.n_child = int(n_total), int(n_child)
+        self.n_new, self.n_mut = int(n_new), int(n_mut)
         self.n_keep = int(n_keep)
         self.mu_abs, self.mu_rel, self.mu = mu_abs, mu_rel, mu
         self.filter_half_width = filter_half_width
@@ -235,7 +237,9 @@ class PaperGA(Algorithm):
             max_tries=self.max_tries,
         )
         # step 4: copies of the n_mut best
-        mut = self.mutate(self.genome_space, X[: self.n_mut], rng, mu=self.mu, max_tries=self.max_tries)
+        mut = self.mutate(
+            self.genome_space, X[: self.n_mut], rng, mu=self.mu, max_tries=self.max_tries
+        )
         # step 5
         new = self._draw_samples(self.n_new)
 
@@ -244,8 +248,16 @@ class PaperGA(Algorithm):
             "survivors": survivors,
             "mut_slice": slice(self.n_child, self.n_child + self.n_mut),
             "originals": survivors[: self.n_mut],
-            "fallbacks": {"sampling": new.n_fallbacks, "crossover": cx.n_fallbacks, "mutation": mut.n_fallbacks},
-            "redraws": {"sampling": new.n_redraws, "crossover": cx.n_redraws, "mutation": mut.n_redraws},
+            "fallbacks": {
+                "sampling": new.n_fallbacks,
+                "crossover": cx.n_fallbacks,
+                "mutation": mut.n_fallbacks,
+            },
+            "redraws": {
+                "sampling": new.n_redraws,
+                "crossover": cx.n_redraws,
+                "mutation": mut.n_redraws,
+            },
         }
         # steps 6/7: pymoo's Algorithm.next evaluates this population in one evaluator.eval
         return Population.new(X=X_off)

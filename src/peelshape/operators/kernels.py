@@ -171,7 +171,8 @@ def max_slope_for_room(room, c):
     -------
     ndarray, broadcast shape
     """
-    room, c = np.broadcast_arrays(np.maximum(np.asarray(room, dtype=float), 0.0), np.asarray(c, dtype=float))
+    room = np.maximum(np.asarray(room, dtype=float), 0.0)
+    room, c = np.broadcast_arrays(room, np.asarray(c, dtype=float))
     finite = np.isfinite(c)
     c_safe = np.where(finite, c, 1.0)
     q = np.floor((np.sqrt(1.0 + 8.0 * room / c_safe) - 1.0) / 2.0)
@@ -203,7 +204,7 @@ def random_curves(space, n_samples, rng):
         Curves that meet box and curvature (within the tolerance); volume unchecked.
     """
     k, n = space.n_curves, space.n_nodes
-    lo, hi, c = space.lower, space.upper, space.step_max  # (k,)
+    lo, hi, c = space.curve_bounds  # each (k,)
     C = np.empty((n_samples, k, n))
     C[..., 0] = lo + (hi - lo) * rng.random((n_samples, k))
     s_prev = None
@@ -354,7 +355,9 @@ def crossover_pairs(
     P = g.to_curves(parents_a)
     Q = g.to_curves(parents_b)
     if P.shape != Q.shape or P.ndim != 3:
-        raise ValueError(f"parents must both have shape (m, {g.n_var}), got {P.shape} and {Q.shape}")
+        raise ValueError(
+            f"parents must both have shape (m, {g.n_var}), got {P.shape} and {Q.shape}"
+        )
     m, k, n = P.shape
     out = np.empty((2, m, k, n))
     pending = np.arange(m)

@@ -61,7 +61,9 @@ def problem_genome_space(problem, space=None):
             return as_genome_space(found)
     xl = np.broadcast_to(np.asarray(problem.xl, dtype=float), (problem.n_var,))
     xu = np.broadcast_to(np.asarray(problem.xu, dtype=float), (problem.n_var,))
-    curves = tuple(CurveSpec(float(a), float(b), None, f"x{i}") for i, (a, b) in enumerate(zip(xl, xu)))
+    curves = tuple(
+        CurveSpec(float(a), float(b), None, f"x{i}") for i, (a, b) in enumerate(zip(xl, xu))
+    )
     return GenomeSpace(curves=curves, n_nodes=1)
 
 
@@ -92,7 +94,9 @@ class PaperSampling(Sampling):
         Accumulated over all calls.
     """
 
-    def __init__(self, space=None, filter_half_width=DEFAULT_FILTER_HALF_WIDTH, max_tries=DEFAULT_MAX_TRIES):
+    def __init__(
+        self, space=None, filter_half_width=DEFAULT_FILTER_HALF_WIDTH, max_tries=DEFAULT_MAX_TRIES
+    ):
         super().__init__()
         self.space = space
         self.filter_half_width = filter_half_width
@@ -190,7 +194,8 @@ class DesignRepair(Repair):
         self.n_shrunk = 0
 
     def _do(self, problem, X, **kwargs):
-        res = repair_designs(problem_genome_space(problem, self.space), X, max_sweeps=self.max_sweeps)
+        space = problem_genome_space(problem, self.space)
+        res = repair_designs(space, X, max_sweeps=self.max_sweeps)
         self.n_repaired += res.n_repaired
         self.n_shrunk += res.n_shrunk
         return res.X
