@@ -157,3 +157,35 @@ def test_beam_element_derivatives():
         np.testing.assert_allclose(K[:, :, j], (fp - fm) / (2 * h), rtol=1e-6,
                                    atol=1e-7 * np.abs(K).max())
     np.testing.assert_allclose(K, np.transpose(K, (0, 2, 1)), rtol=1e-12, atol=1e-9)
+
+
+def test_cutoff_factor_is_c2_and_consistent():
+    d = np.linspace(4.0, 22.0, 2001)
+    chi, dchi, ddchi = vdw.cutoff_factor(d, 10.0, 20.0)
+    assert chi[0] == 1.0 and chi[-1] == 0.0
+    h = 1e-6
+    up, dn = vdw.cutoff_factor(d + h, 10.0, 20.0), vdw.cutoff_factor(d - h, 10.0, 20.0)
+    np.testing.assert_allclose(dchi, (up[0] - dn[0]) / (2 * h), atol=1e-8)
+    np.testing.assert_allclose(ddchi, (up[1] - dn[1]) / (2 * h), atol=1e-7)
+    # C^2: derivatives vanish at both ends of the fade
+    ends = vdw.cutoff_factor(np.array([10.0, 20.0]), 10.0, 20.0)
+    np.testing.assert_allclose(ends[1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(ends[2], 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("law", ["exact", "thick"])
+def test_point_force_tangents_with_cutoff(law):
+    rng = np.random.default_rng(5)
+    m = 60
+    H, W = rng.uniform(8, 40, m), rng.uniform(5, 300, m)
+    t = rng.uniform(-0.8, 0.8, m)
+    y = rng.uniform(3.0, 12.0, m) + 0.5 * H      # across the fade window [4, 8]
+    cut = (4.0, 8.0)
+    phi, f, k = vdw.point_forces(y, t, H, W, AH, R0, law, "potential", cut)
+    h = 1e-6
+    up = vdw.point_forces(y + h, t, H, W, AH, R0, law, "potential", cut)
+    dn = vdw.point_forces(y - h, t, H, W, AH, R0, law, "potential", cut)
+    np.testing.assert_allclose(f[:, 0], (up[0] - dn[0]) / (2 * h), rtol=1e-5,
+                               atol=1e-9 * np.abs(f).max())
+    np.testing.assert_allclose(k[:, :, 0], (up[1] - dn[1]) / (2 * h), rtol=1e-5,
+                               atol=1e-9 * np.abs(k).max())

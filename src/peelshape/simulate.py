@@ -20,7 +20,7 @@ from . import units
 from .fem.model import REFERENCE_SECTIONS, StripModel
 from .physics import adhesion as vdw
 from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS
-from .solve.path import END_ROTATIONS, PeelDriver
+from .solve.path import END_ROTATIONS, PREDICTORS, PeelDriver
 
 #: File column -> PeelResult attribute (all energies in E L0^3, forces in E L0^2).
 COLUMNS = {
@@ -143,6 +143,11 @@ class Adhesion:
     contact_forces : {"potential", "no_moment", "lever_arm"}
     n_gauss : int
         Quadrature points per element.
+    cutoff : float or None
+        Distance of a section's lowest point ``y - H/2`` from the substrate beyond which it
+        does not interact; the potential fades out smoothly (C^2) from ``cutoff / 2``.
+        None: every point always interacts.  Default 20 (L0): |gamma| there is 0.02 % of
+        w_adh, and it moves every benchmark value by < 0.05 % (benchmarks/cutoff_effect.py).
     """
 
     hamaker: float = 0.05
@@ -151,6 +156,7 @@ class Adhesion:
     section_law: str = "exact"
     contact_forces: str = "potential"
     n_gauss: int = 4
+    cutoff: float | None = 20.0
 
     def __post_init__(self):
         _finite_positive("adhesion.hamaker", self.hamaker)
@@ -163,6 +169,8 @@ class Adhesion:
         if self.contact_forces not in CONTACT_FORCES:
             raise ValueError(f"adhesion.contact_forces must be one of {CONTACT_FORCES}, "
                              f"got {self.contact_forces!r}")
+        if self.cutoff is not None:
+            _finite_positive("adhesion.cutoff", self.cutoff)
         if not (isinstance(self.n_gauss, int) and 1 <= self.n_gauss <= 16):
             raise ValueError(f"adhesion.n_gauss must be an integer in [1, 16], "
                              f"got {self.n_gauss!r}")
@@ -187,7 +195,11 @@ class Solver:
     max_steps      20000    budget: load steps
     max_newton     100000   budget: Newton iterations in total
     detach_fraction 0.05    detached when |Pi_adh| < this * w_adh A_c
-    relax_iterations 3000   pseudo-transient iterations at a fold
+    relax_iterations 3000   relaxation iterations at a fold
+    follow_final_snap False relax the final snap until the strip rests (else stop
+                            once the adhesion left is below detach_fraction)
+    predictor      "extrapolate" start of Newton: "extrapolate" (quadratic through the
+                            last states of the branch) or "tangent" (a solve)
     end_rotation   "free"   rotation of the lifted end: "free" or "clamped"
     reference_sections "vertical" stress-free sections: "vertical" or "normal"
     ============== ======== ====================================================
@@ -206,6 +218,8 @@ class Solver:
     max_newton: int = 100000
     detach_fraction: float = 0.05
     relax_iterations: int = 3000
+    follow_final_snap: bool = False
+    predictor: str = "extrapolate"
     end_rotation: str = "free"
     reference_sections: str = "vertical"
 
@@ -230,6 +244,9 @@ class Solver:
                              f"got {self.detach_fraction!r}")
         if not self.gap_guard < 1.0:
             raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
+        if self.predictor not in PREDICTORS:
+            raise ValueError(f"solver.predictor must be one of {PREDICTORS}, "
+                             f"got {self.predictor!r}")
         if self.end_rotation not in END_ROTATIONS:
             raise ValueError(f"solver.end_rotation must be one of {END_ROTATIONS}, "
                              f"got {self.end_rotation!r}")
@@ -251,8 +268,8 @@ class PeelSetup:
     snapshot_u : tuple of float
         Lifts at which deformed configurations are stored (the first equilibrium at or
         beyond each).
-    backend : {"numpy"}
-        Implementation of the element kernels and band solver.
+    backend : {"numpy", "numba"}
+        Implementation of the peel (see :data:`BACKENDS`).
     """
 
     strip: Strip
@@ -340,7 +357,7 @@ class PeelSetup:
         ad = dict(d.get("adhesion", {}))
         if "hamaker" in ad:
             ad["hamaker"] = units.nondimensional(ad["hamaker"], "energy", "adhesion.hamaker")
-        for k in ("r0", "contact_length"):
+        for k in ("r0", "contact_length", "cutoff"):
             if ad.get(k) is not None:
                 ad[k] = units.nondimensional(ad[k], "length", f"adhesion.{k}")
         sv = dict(d.get("solver", {}))
@@ -436,7 +453,8 @@ def build_model(setup):
     return StripModel(S, H_of, W_of, E=m.E, nu=m.nu, shear_factor=m.shear_factor,
                       hamaker=a.hamaker, r0=a.r0, contact_start=L - setup.contact_length,
                       section_law=a.section_law, contact_forces=a.contact_forces,
-                      n_gauss=a.n_gauss, reference_sections=setup.solver.reference_sections)
+                      n_gauss=a.n_gauss, reference_sections=setup.solver.reference_sections,
+                      cutoff=a.cutoff)
 
 
 def contact_energy(setup, model=None):
@@ -451,11 +469,19 @@ def contact_energy(setup, model=None):
     return vdw.work_of_adhesion(a.hamaker, a.r0) * A_c
 
 
-def _build_numpy(setup):
-    return build_model(setup), None
+def _run_numpy(setup, model, Pc):
+    return PeelDriver(model, setup.solver, Pc, setup.snapshot_u).run()
 
 
-BACKENDS = {"numpy": _build_numpy}
+def _run_numba(setup, model, Pc):
+    from .solve.fast import run_fast  # numba compiles (or loads its cache) on first use
+
+    return run_fast(model, setup.solver, Pc, setup.snapshot_u)
+
+
+#: Implementations of the peel: "numpy" (vectorised numpy element kernels, scipy's band
+#: solver, Python driver: the reference) and "numba" (compiled kernels and driver).
+BACKENDS = {"numpy": _run_numpy, "numba": _run_numba}
 
 
 def simulate(setup):
@@ -469,10 +495,9 @@ def simulate(setup):
     ValueError
         Only for a setup the model cannot represent (e.g. ``|H'| >= 2``).
     """
-    model, solve_band = BACKENDS[setup.backend](setup)
+    model = build_model(setup)
     Pc = contact_energy(setup, model)
-    driver = PeelDriver(model, setup.solver, Pc, setup.snapshot_u, solve_band)
-    rec = driver.run()
+    rec = BACKENDS[setup.backend](setup, model, Pc)
     snaps = []
     for u, q in rec.snapshots:
         snaps.append(Snapshot(u, np.stack([q[0::3], q[1::3]], axis=-1),

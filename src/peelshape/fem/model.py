@@ -148,11 +148,15 @@ class StripModel:
         Adhesion quadrature points per element.
     reference_sections : {"vertical", "normal"}
         See :func:`reference_axis`.
+    cutoff : float or None
+        Adhesion fades out (C^2) between ``cutoff / 2`` and ``cutoff`` of the section's
+        lowest point ``y - H/2`` above the substrate (None: never).
     """
 
     def __init__(self, S, H_of, W_of, *, E=1.0, nu=0.2, shear_factor=5.0 / 6.0,
                  hamaker=0.05, r0=0.4, contact_start=None, section_law="exact",
-                 contact_forces="potential", n_gauss=4, reference_sections="vertical"):
+                 contact_forces="potential", n_gauss=4, reference_sections="vertical",
+                 cutoff=None):
         S = np.asarray(S, float)
         self.S = S
         self.n_nodes = S.shape[0]
@@ -162,6 +166,7 @@ class StripModel:
         self.r_eq = vdw.equilibrium_gap(r0)
         self.hamaker, self.r0 = hamaker, r0
         self.section_law, self.contact_forces = section_law, contact_forces
+        self.cutoff = (np.inf, np.inf) if cutoff is None else (0.5 * cutoff, float(cutoff))
         self.H_nodes = np.asarray(H_of(S), float)
         self.W_nodes = np.asarray(W_of(S), float)
         X, Y, T = reference_axis(S, self.H_nodes, self.r_eq, reference_sections)
@@ -215,11 +220,13 @@ class StripModel:
         return float(np.min(y - 0.5 * self.points.H * np.abs(np.cos(t))))
 
     def min_cos(self, q):
-        """Least ``cos(theta)`` over the adhesion points (the thick law needs it > 0)."""
+        """Least ``cos(theta)`` over the adhesion points within reach of the substrate (the
+        thick law needs it > 0 there)."""
         if self.points is None:
             return 1.0
-        _, t = self.point_state(q)
-        return float(np.min(np.cos(t)))
+        y, t = self.point_state(q)
+        near = y - 0.5 * self.points.H < self.cutoff[1]
+        return float(np.min(np.cos(t[near]))) if np.any(near) else 1.0
 
     def lower_surface(self, q):
         """Lower-edge positions at the nodes, shape (n_nodes, 2)."""
@@ -239,8 +246,8 @@ class StripModel:
             return 0.0
         y, t = self.point_state(q)
         pts = self.points
-        phi = vdw.line_potential(y, t, pts.H, pts.W, self.hamaker, self.r0,
-                                 self.section_law)[0]
+        phi = vdw.point_forces(y, t, pts.H, pts.W, self.hamaker, self.r0, self.section_law,
+                               self.contact_forces, self.cutoff)[0]
         return float(pts.weight @ phi)
 
     def evaluate(self, q, with_tangent=True):
@@ -264,7 +271,7 @@ class StripModel:
             pts = self.points
             y, t = self.point_state(q)
             phi, f, k = vdw.point_forces(y, t, pts.H, pts.W, self.hamaker, self.r0,
-                                         self.section_law, self.contact_forces)
+                                         self.section_law, self.contact_forces, self.cutoff)
             e_adh = float(pts.weight @ phi)
             # Points come n_gauss per element, grouped by element: sum them per element.
             ne, ng = self._adh_elems.shape[0], pts.size // self._adh_elems.shape[0]

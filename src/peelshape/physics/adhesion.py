@@ -186,11 +186,39 @@ def _mean_pressure(y, h, hamaker, r0):
     return g, gy, gh, gyy, gyh, ghh
 
 
-def point_forces(y, theta, H, W, hamaker, r0, law="exact", mode="potential"):
+def cutoff_factor(d, start, end):
+    """Smooth (C^2) fade ``chi(d)`` of the adhesion with the distance ``d``, and its
+    derivatives.
+
+    ``chi = 1`` for ``d <= start``, ``0`` for ``d >= end``, a quintic smoothstep between.
+    ``d = y - H/2`` is the lowest any point of the section can be, whatever its rotation, so
+    the fade depends on ``y`` alone.  ``end = inf`` disables it.
+
+    Returns
+    -------
+    chi, dchi, ddchi : ndarray
+        ``chi`` and its first two derivatives in ``d`` (hence in ``y``).
+    """
+    if not np.isfinite(end):
+        one = np.ones_like(d)
+        return one, 0.0 * one, 0.0 * one
+    w = end - start
+    t = np.clip((d - start) / w, 0.0, 1.0)
+    t2 = t * t
+    chi = 1.0 - t2 * t * (10.0 - 15.0 * t + 6.0 * t2)
+    dchi = -30.0 * t2 * (1.0 - t) ** 2 / w
+    ddchi = -60.0 * t * (1.0 - t) * (1.0 - 2.0 * t) / (w * w)
+    return chi, dchi, ddchi
+
+
+def point_forces(y, theta, H, W, hamaker, r0, law="exact", mode="potential",
+                 cutoff=(np.inf, np.inf)):
     """Generalised adhesion forces at points on the (y, theta) dofs and their tangent.
 
     The forces are the contribution to the residual ``R = dPi/dq`` (i.e. minus the force
-    acting on the strip), per unit reference length.
+    acting on the strip), per unit reference length.  ``cutoff = (start, end)`` fades the
+    line potential to zero between those distances of the section from the substrate
+    (:func:`cutoff_factor`): ``phi -> chi(y - H/2) phi``.
 
     Returns
     -------
@@ -202,6 +230,11 @@ def point_forces(y, theta, H, W, hamaker, r0, law="exact", mode="potential"):
         ``d f / d (y, theta)``; symmetric for ``potential`` only.
     """
     phi, py, pt, pyy, pyt, ptt = line_potential(y, theta, H, W, hamaker, r0, law)
+    if np.isfinite(cutoff[1]):
+        chi, dchi, ddchi = cutoff_factor(y - 0.5 * H, cutoff[0], cutoff[1])
+        phi, py, pt, pyy, pyt, ptt = (chi * phi, chi * py + dchi * phi, chi * pt,
+                                      chi * pyy + 2.0 * dchi * py + ddchi * phi,
+                                      chi * pyt + dchi * pt, chi * ptt)
     m = np.shape(y)[0]
     f = np.empty((m, 2))
     k = np.empty((m, 2, 2))

@@ -3,15 +3,15 @@
 The driver follows SPEC §2: the left end (node 0) is lifted by ``u`` with its horizontal
 position held and its rotation free; each load increment is applied through the tangent
 (a predictor that solves for the free dofs with the prescribed increment on the right-hand
-side), then Newton corrects to a max-norm residual below ``tolerance``.  A failed step is
-halved; a step below ``du_min`` marks a fold of the path, where a pseudo-transient
-relaxation solve finds where the strip lands.  If less than ``detach_fraction`` of the
+side; later steps start from the extrapolated branch), then Newton corrects to a max-norm
+residual below ``tolerance``.  A failed step is halved; a step below ``du_min`` marks a fold
+of the path, where a relaxation solve (damped Newton descent) finds where the strip lands.  If less than ``detach_fraction`` of the
 initial adhesion energy is left there, the strip has detached; otherwise the snap was
 partial and the peel goes on from the landed state.
 
 The model is any object with the interface of :class:`peelshape.fem.model.StripModel`
-(``evaluate``, ``min_gap``, ``min_cos``, ``q_ref``, ``ndof``, ``r_eq``, ``section_law``);
-``solve_band(ab, rhs)`` solves a band system.  Both are swapped by the fast path.
+(``evaluate``, ``min_gap``, ``min_cos``, ``q_ref``, ``ndof``, ``r_eq``, ``section_law``).
+:mod:`peelshape.solve.fast` is the same algorithm compiled; this driver is its reference.
 """
 
 from __future__ import annotations
@@ -19,24 +19,56 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg import lapack, solve_banded
 
 from ..fem.model import BANDWIDTH, apply_dirichlet, band_column
 
 #: Dofs held by the support: x and y of node 0 (y is the prescribed one), and its rotation
 #: too when the end is clamped.
 END_ROTATIONS = ("free", "clamped")
+PREDICTORS = ("extrapolate", "tangent")
 PRESCRIBED = 1
+
+# Damping schedule of the relaxation at folds (dimensionless c, see PeelDriver._relax).
+RELAX_START, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN = 1e-2, 0.3, 4.0, 1e-14
 
 # Sections of the thick law must keep cos(theta) above this at adhesion points: the law
 # diverges at 90 degrees (SPEC §8, "a trap").
 _THICK_MIN_COS = 1e-3
 
 
+# Newton reuses the factorization of its last tangent (a chord step) while the residual
+# contracts at least this much per iteration, and refactors otherwise.
+CHORD_CONTRACTION = 0.1
+
+
 def solve_band_scipy(ab, rhs):
     """Solve a band system with LAPACK ``gbsv`` (partial pivoting)."""
     return solve_banded((BANDWIDTH, BANDWIDTH), ab, rhs, overwrite_ab=True,
                         check_finite=False)
+
+
+class BandLU:
+    """LU factors (LAPACK ``gbtrf``, partial pivoting) of a band matrix, for repeated solves.
+
+    Parameters
+    ----------
+    ab : ndarray, shape (2 * BANDWIDTH + 1, n)
+        The matrix in :func:`scipy.linalg.solve_banded` layout (not modified).
+    """
+
+    def __init__(self, ab):
+        n = ab.shape[1]
+        work = np.zeros((3 * BANDWIDTH + 1, n), order="F")
+        work[BANDWIDTH:] = ab
+        self.lu, self.piv, info = lapack.dgbtrf(work, BANDWIDTH, BANDWIDTH, overwrite_ab=1)
+        self.ok = info == 0 and np.all(np.isfinite(self.lu))
+
+    def solve(self, rhs):
+        x, info = lapack.dgbtrs(self.lu, BANDWIDTH, BANDWIDTH, rhs, self.piv)
+        if info != 0 or not np.all(np.isfinite(x)):
+            raise np.linalg.LinAlgError("band solve failed")
+        return x
 
 
 @dataclass
@@ -76,16 +108,13 @@ class PeelDriver:
         ``w_adh A_c``: the adhesion energy of the fully attached strip (> 0).
     snapshot_u : sequence of float
         Displacements at which to store deformed configurations.
-    solve_band : callable
-        ``solve_band(ab, rhs) -> x``; may overwrite ``ab``.
     """
 
-    def __init__(self, model, options, contact_energy, snapshot_u=(), solve_band=None):
+    def __init__(self, model, options, contact_energy, snapshot_u=()):
         self.model = model
         self.opt = options
         self.contact_energy = contact_energy
         self.snapshot_u = sorted(float(s) for s in snapshot_u)
-        self.solve_band = solve_band or solve_band_scipy
         self.fixed = [0, 1] if options.end_rotation == "free" else [0, 1, 2]
         self.free = np.ones(model.ndof, bool)
         self.free[self.fixed] = False
@@ -95,6 +124,16 @@ class PeelDriver:
 
     # -- linear algebra -------------------------------------------------------------------
 
+    def _factor(self, ab, shift=None):
+        """Factors of the tangent ``ab`` with Dirichlet rows (``ab`` is not modified)."""
+        ab = ab.copy()
+        if shift is not None:
+            ab[BANDWIDTH] += shift
+        F = BandLU(apply_dirichlet(ab, self.fixed))
+        if not F.ok:
+            raise np.linalg.LinAlgError("singular tangent")
+        return F
+
     def _predictor(self, ab):
         """Free-dof response ``v`` to a unit lift of the prescribed dof (``v[1] = 1``)."""
         i, col = band_column(ab, PRESCRIBED)
@@ -102,14 +141,12 @@ class PeelDriver:
         rhs[i] = -col
         rhs[self.fixed] = 0.0
         rhs[PRESCRIBED] = 1.0
-        return self.solve_band(apply_dirichlet(ab, self.fixed), rhs)
+        return self._factor(ab).solve(rhs)
 
-    def _correction(self, ab, R, shift=None):
+    def _correction(self, F, R):
         rhs = -R
         rhs[self.fixed] = 0.0
-        if shift is not None:
-            ab[BANDWIDTH] += shift
-        return self.solve_band(apply_dirichlet(ab, self.fixed), rhs)
+        return F.solve(rhs)
 
     def _admissible(self, q):
         if not np.all(np.isfinite(q)):
@@ -140,10 +177,16 @@ class PeelDriver:
     def _newton(self, q, state=None):
         """Newton at fixed prescribed dofs from ``q``.
 
+        After a Newton step the factorization is reused (a chord step) while the residual
+        contracts by at least :data:`CHORD_CONTRACTION` per iteration; otherwise the
+        current tangent is factored.  Gives up early when the residual stops decreasing
+        from the second correction on (a step that will not converge is halved sooner).
         Returns ``(ok, q, iterations, state)`` with ``state = (e_int, e_adh, R, ab)`` at the
-        converged point (tangent included, for the next predictor).
+        converged point.
         """
         tol = self.opt.tolerance
+        prev = np.inf
+        F = None
         for it in range(self.opt.max_iterations + 1):
             if state is None:
                 state = self.model.evaluate(q)
@@ -153,25 +196,67 @@ class PeelDriver:
                 return False, q, it, None
             if res < tol:
                 return True, q, it, state
-            if it == self.opt.max_iterations:
+            if it == self.opt.max_iterations or (it >= 2 and res >= prev):
                 break
             self._count()
-            dq = self._correction(ab, R.copy())
-            q = self._guarded(q, dq)
+            if F is None or res > CHORD_CONTRACTION * prev:
+                F = self._factor(ab)
+            prev = res
+            q = self._guarded(q, self._correction(F, R.copy()))
             state = None
             if q is None:
                 return False, None, it + 1, None
-        return False, q, self.opt.max_iterations, None
+        return False, q, it, None
+
+    def _predict(self, history, u_new, state):
+        """Start of the Newton iteration at ``u_new``.
+
+        ``extrapolate``: the polynomial through the last (up to three) equilibrium states of
+        the branch, evaluated at ``u_new`` (second order, no solve).  ``tangent``, and the
+        first step of every branch: the response to the lift through the tangent (a solve
+        with the prescribed increment on the right-hand side, SPEC §8).
+        """
+        u_last, q_last = history[-1]
+        if self.opt.predictor == "extrapolate" and len(history) >= 2:
+            us = [h[0] for h in history]
+            qp = np.zeros_like(q_last)
+            for a, (ua, qa) in enumerate(history):
+                w = 1.0
+                for b, ub in enumerate(us):
+                    if b != a:
+                        w *= (u_new - ub) / (ua - ub)
+                qp += w * qa
+        else:
+            self._count()
+            ab = state[3] if state[3] is not None else self.model.evaluate(q_last)[3]
+            # the solves overwrite their matrix: keep the converged tangent for retries
+            qp = self._guarded(q_last, (u_new - u_last) * self._predictor(ab))
+            if qp is None:
+                return None
+        qp[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_new
+        return qp if self._admissible(qp) else self._guarded(q_last, qp - q_last)
+
+    def _merit(self, state):
+        """What the relaxation decreases: the total energy for ``potential`` (the forces
+        derive from it), the residual's 2-norm for the non-conservative modes."""
+        e_int, e_adh, R, _ = state
+        if self.model.contact_forces == "potential":
+            return e_int + e_adh
+        return float(np.linalg.norm(R[self.free]))
 
     def _relax(self, q, u_target):
-        """Pseudo-transient relaxation at fixed ``u``: where the strip lands after a fold.
+        """Where the strip lands after a fold: a damped-Newton (Levenberg-Marquardt) descent
+        at fixed ``u``.
 
-        Backward-Euler steps of the gradient flow ``D dq/dt = -R(q)``: each pseudo step
-        solves ``R(q) + c D (q - q_old) = 0`` by Newton (``D`` the diagonal of the tangent
-        at the start, which makes ``c`` dimensionless).  ``c`` halves after an easy pseudo
-        step and grows fourfold after a failed one, so the flow speeds up as the strip comes
-        to rest, and it ends at an equilibrium ``R(q) = 0``.
-        Returns ``(converged, q, state)``; ``state`` is evaluated at the last ``q``.
+        Steps solve ``(K + c D) dq = -R`` (``D`` the diagonal of the tangent at the start,
+        which makes ``c`` dimensionless) and are taken when they decrease the merit
+        (:meth:`_merit`); then ``c`` shrinks, else it grows and the step is retried.  Far
+        from rest this is a short gradient step, near rest Newton.  It ends at an
+        equilibrium ``R(q) = 0`` -- or, unless ``follow_final_snap``, as soon as the
+        adhesion left falls below the detachment fraction (SPEC §2: then the strip has
+        detached, and where it comes to rest enters no result).
+
+        Returns ``(done, q, state)`` with ``state`` evaluated at the returned ``q``.
         """
         q = q.copy()
         q[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_target
@@ -180,36 +265,30 @@ class PeelDriver:
         state = self.model.evaluate(q)
         D = np.abs(state[3][BANDWIDTH]).copy()
         D[D == 0] = 1.0
-        c, tol = 1e-2, self.opt.tolerance
-        q_old = q
-        used = 0
-        while used < self.opt.relax_iterations:
-            qk, ok = q_old.copy(), False
-            for it in range(self.opt.max_iterations + 8):
-                e_int, e_adh, R, ab = state = self.model.evaluate(qk)
-                if not np.all(np.isfinite(R)):
-                    break
-                r = R + c * D * (qk - q_old)
-                if np.abs(r[self.free]).max() < tol:
-                    ok = True
-                    break
-                self._count()
-                self.rec.n_relax += 1
-                used += 1
-                dq = self._correction(ab, r, shift=c * D)
-                qk = self._guarded(qk, dq)
-                if qk is None:
-                    break
-            if not ok:
-                c *= 4.0
-                state = self.model.evaluate(q_old)
-                continue
-            q_old = qk
+        merit = self._merit(state)
+        c, tol = RELAX_START, self.opt.tolerance
+        for _ in range(self.opt.relax_iterations):
+            e_int, e_adh, R, ab = state
+            if not np.all(np.isfinite(R)):
+                return False, q, None
             if np.abs(R[self.free]).max() < tol:
-                return True, qk, state
-            if it <= self.opt.easy_iterations:
-                c *= 0.5
-        return False, q_old, state
+                return True, q, state
+            if not self.opt.follow_final_snap and self._detached(e_adh):
+                return True, q, state
+            self._count()
+            self.rec.n_relax += 1
+            # the solve overwrites its matrix; the tangent at q is needed again on rejection
+            trial = self._guarded(q, self._correction(self._factor(ab, shift=c * D),
+                                                      R.copy()))
+            if trial is not None:
+                st = self.model.evaluate(trial)
+                m = self._merit(st)
+                if np.all(np.isfinite(st[2])) and m < merit:
+                    q, state, merit = trial, st, m
+                    c = max(c * RELAX_DECREASE, RELAX_MIN)
+                    continue
+            c *= RELAX_INCREASE
+        return False, q, state
 
     # -- recording ------------------------------------------------------------------------
 
@@ -250,6 +329,7 @@ class PeelDriver:
             return
         u = 0.0
         self._record(u, q, state)
+        history = [(u, q)]          # equilibrium states of the current branch
         du = opt.du_max
         while True:
             if rec.n_steps >= opt.max_steps:
@@ -257,17 +337,15 @@ class PeelDriver:
             if u >= opt.u_max:
                 raise _Budget(f"u exceeded u_max = {opt.u_max} before detachment")
             rec.n_steps += 1
-            self._count()
-            v = self._predictor(state[3])
-            qn = self._guarded(q, du * v)
+            qn = self._predict(history, u + du, state)
             ok = False
             if qn is not None:
-                qn[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u + du
                 ok, qn, it, st = self._newton(qn)
             if ok:
                 P_prev = rec.peel_force[-1]
                 q, state, u = qn, st, u + du
                 self._record(u, q, state)
+                history = (history + [(u, q)])[-3:]
                 self._work += 0.5 * du * (P_prev + rec.peel_force[-1])
                 if self._detached(state[1]):
                     rec.status, rec.u_detach = "detached", u
@@ -297,6 +375,7 @@ class PeelDriver:
             rec.n_snaps += 1
             q, state, u = ql, stl, u_snap
             self._record(u, q, state)
+            history = [(u, q)]
             du = opt.du_max
 
     def _finish(self):

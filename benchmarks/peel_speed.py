@@ -1,0 +1,53 @@
+"""Median wall time of the reference-strip peel (H = 25, W = 150, n_el^h = 200, default
+accuracy) on one core, fast (numba) backend.
+
+Warm-up (and, with a cold cache, compilation) is excluded; at least 5 repetitions.
+The last line is ``reference_peel_median_s=<seconds>``.
+
+    python benchmarks/peel_speed.py [--repeat 15] [--backend numba]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+from peelshape import PeelSetup, Strip, simulate  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--backend", default="numba", choices=("numba", "numpy"))
+    args = ap.parse_args()
+    repeat = max(5, args.repeat)
+    setup = PeelSetup(Strip.uniform(), backend=args.backend)
+    t = time.perf_counter()
+    r = simulate(setup)                       # warm-up (compiles or loads the cache)
+    warm = time.perf_counter() - t
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        r = simulate(setup)
+        times.append(time.perf_counter() - t)
+    med = statistics.median(times)
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, backend {args.backend}")
+    print(f"warm-up (incl. compile or cache load): {warm:.2f} s")
+    print(f"peel: {r.status}, Pi_ext = {r.external_work:.4f}, Pi_int_max = "
+          f"{r.max_internal_energy:.4f}, u_inf = {r.u_detach:.3f}")
+    print(f"steps {r.n_steps}, Newton iterations {r.n_newton} (relaxation {r.n_relax})")
+    print(f"repetitions {repeat}: min {min(times) * 1e3:.1f} ms, median {med * 1e3:.1f} ms, "
+          f"max {max(times) * 1e3:.1f} ms; {med / r.n_newton * 1e6:.1f} us per iteration")
+    print(f"reference_peel_median_s={med:.6f}")
+
+
+if __name__ == "__main__":
+    main()
