@@ -1,5 +1,6 @@
-"""Optimisation algorithms: the paper's GA (SPEC §5) as a pymoo Algorithm."""
+"""Optimisation algorithms: the paper's GA (SPEC §5) as a pymoo Algorithm, and others by name."""
 
 from peelshape.algorithms.paper_ga import PaperGA
+from peelshape.algorithms.registry import make_algorithm
 
-__all__ = ["PaperGA"]
+__all__ = ["PaperGA", "make_algorithm"]

@@ -1,0 +1,206 @@
+"""Algorithms by name: ``make_algorithm(name, problem, options)`` (configs and the CLI).
+
+Every algorithm draws its first population with :class:`~peelshape.operators.PaperSampling`
+(SPEC §5 A.1: valid random geometries), so no peel is spent on a random box sample that breaks
+~200 curvature constraints. How each keeps to box, curvature and volume afterwards:
+
+=========== ====================================================================================
+name        algorithm and constraint handling
+=========== ====================================================================================
+paper_ga    :class:`~peelshape.algorithms.PaperGA` (SPEC §5): its operators keep the constraints
+ga          pymoo GA, SBX + PM, :class:`~peelshape.operators.DesignRepair` on every offspring
+de          pymoo DE (DE/rand/1/bin, CR 0.3, F 0.5), DesignRepair on every trial vector
+pso         pymoo PSO, :class:`~peelshape.operators.DesignRepair` on every new position
+cmaes       pymoo CMAES; it accepts no repair operator, so the problem must repair (the peel
+            problems' ``repair=True``: the design actually evaluated is ``out["X_eval"]``)
+nsga2       pymoo NSGA2 with the paper's operators (A.1, A.2, A.3)
+nsga3       pymoo NSGA3, Das-Dennis reference directions, the paper's operators
+=========== ====================================================================================
+
+Why NSGA-II/III use the paper's crossover and mutation rather than SBX + PM with a repair:
+SBX and PM perturb every nodal value independently, which breaks the curvature bounds; measured
+on Table 11 settings (n_el_opt = 50) 93 % of SBX + PM children of A.1 parents are infeasible and
+the repair changes them by a median 49 % of the box range (flattening them), so the search
+would be driven by the repair. A.2 / A.3 scale whole curves by smooth factors and redraw until
+box, curvature and volume hold: every child is feasible without a repair, no peel is wasted,
+and single- and multi-objective runs share their variation operators.
+
+Seeds are not options: pass them to ``pymoo.optimize.minimize(..., seed=...)`` (or
+``algorithm.setup(problem, seed=...)``); every operator draws from pymoo's ``random_state``.
+The common option ``n_gen`` sets a generation-count termination (pymoo counts the initial
+population as generation 1); without it the algorithm keeps its own default (PaperGA: the
+paper's 400 generations; pymoo's defaults otherwise) unless ``minimize`` is given one.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.algorithms.moo.nsga3 import NSGA3
+from pymoo.algorithms.soo.nonconvex.cmaes import CMAES
+from pymoo.algorithms.soo.nonconvex.de import DE
+from pymoo.algorithms.soo.nonconvex.ga import GA
+from pymoo.algorithms.soo.nonconvex.pso import PSO
+from pymoo.operators.crossover.sbx import SBX
+from pymoo.operators.mutation.pm import PM
+from pymoo.termination.max_gen import MaximumGenerationTermination
+from pymoo.util.ref_dirs import get_reference_directions
+
+from peelshape.algorithms.paper_ga import PaperGA
+from peelshape.operators import (
+    DEFAULT_FILTER_HALF_WIDTH,
+    DEFAULT_MAX_TRIES,
+    DesignRepair,
+    PaperCrossover,
+    PaperMutation,
+    PaperSampling,
+)
+
+__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "make_algorithm"]
+
+
+def _sampling(o):
+    return PaperSampling(filter_half_width=o["filter_half_width"], max_tries=o["max_tries"])
+
+
+def _paper_ga(problem, o):
+    return PaperGA(n_total=o["n_total"], n_child=o["n_child"], n_new=o["n_new"],
+                   n_mut=o["n_mut"], mu_abs=o["mu_abs"], mu_rel=o["mu_rel"], mu=o["mu"],
+                   filter_half_width=o["filter_half_width"], max_tries=o["max_tries"],
+                   discard_cost=o["discard_cost"])
+
+
+def _ga(problem, o):
+    return GA(pop_size=o["pop_size"], n_offsprings=o["n_offsprings"], sampling=_sampling(o),
+              crossover=SBX(prob=o["crossover_prob"], eta=o["crossover_eta"]),
+              mutation=PM(eta=o["mutation_eta"]), repair=DesignRepair(),
+              eliminate_duplicates=o["eliminate_duplicates"])
+
+
+def _de(problem, o):
+    return DE(pop_size=o["pop_size"], sampling=_sampling(o), variant=o["variant"], CR=o["CR"],
+              F=o["F"], repair=DesignRepair())
+
+
+def _pso(problem, o):
+    return PSO(pop_size=o["pop_size"], sampling=_sampling(o), w=o["w"], c1=o["c1"], c2=o["c2"],
+               adaptive=o["adaptive"], repair=DesignRepair())
+
+
+def _cmaes(problem, o):
+    if getattr(problem, "design_space", None) is not None and not getattr(problem, "repair",
+                                                                           False):
+        raise ValueError(
+            "cmaes accepts no repair operator and its raw samples break the curvature "
+            "constraints: build the problem with repair=True (e.g. WeightedPeelProblem(..., "
+            "repair=True)); the evaluated designs are then recorded in out['X_eval']")
+    # x0: the best of n_x0 A.1 designs drawn with pymoo's random_state (LocalSearch evaluates
+    # the sampling's designs and keeps the best)
+    algorithm = CMAES(x0=_sampling(o), sigma=o["sigma"], pop_size=o["pop_size"],
+                      restarts=o["restarts"])
+    algorithm.n_sample_points = o["n_x0"]
+    return algorithm
+
+
+def _paper_operators(o):
+    return dict(sampling=_sampling(o),
+                crossover=PaperCrossover(mu_abs=o["mu_abs"], mu_rel=o["mu_rel"],
+                                         max_tries=o["max_tries"]),
+                mutation=PaperMutation(mu=o["mu"], max_tries=o["max_tries"]),
+                eliminate_duplicates=o["eliminate_duplicates"])
+
+
+def _nsga2(problem, o):
+    return NSGA2(pop_size=o["pop_size"], n_offsprings=o["n_offsprings"], **_paper_operators(o))
+
+
+def _nsga3(problem, o):
+    ref_dirs = get_reference_directions("das-dennis", problem.n_obj,
+                                        n_partitions=o["n_partitions"])
+    return NSGA3(ref_dirs=ref_dirs, pop_size=o["pop_size"], n_offsprings=o["n_offsprings"],
+                 **_paper_operators(o))
+
+
+_SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
+_PAPER_VARIATION = {"mu_abs": 0.05, "mu_rel": 0.25, "mu": 0.01}
+
+#: name -> (builder, default options, objectives: "single", "multi" or an exact count).
+ALGORITHMS = {
+    "paper_ga": (_paper_ga, {"n_total": 100, "n_child": 20, "n_new": 36, "n_mut": 4,
+                             **_PAPER_VARIATION, "discard_cost": 1e30, **_SAMPLING}, "single"),
+    "ga": (_ga, {"pop_size": 100, "n_offsprings": None, "crossover_prob": 0.9,
+                 "crossover_eta": 15.0, "mutation_eta": 20.0, "eliminate_duplicates": True,
+                 **_SAMPLING}, "single"),
+    "de": (_de, {"pop_size": 100, "variant": "DE/rand/1/bin", "CR": 0.3, "F": 0.5,
+                 **_SAMPLING}, "single"),
+    "pso": (_pso, {"pop_size": 25, "w": 0.9, "c1": 2.0, "c2": 2.0, "adaptive": True,
+                   **_SAMPLING}, "single"),
+    "cmaes": (_cmaes, {"sigma": 0.1, "pop_size": None, "restarts": 0, "n_x0": 1,
+                       **_SAMPLING}, "single"),
+    "nsga2": (_nsga2, {"pop_size": 100, "n_offsprings": None, **_PAPER_VARIATION,
+                       "eliminate_duplicates": True, **_SAMPLING}, "any"),
+    "nsga3": (_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
+                       **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
+}
+
+#: name -> allowed option names (``n_gen`` for all).
+ALGORITHM_OPTIONS = {name: tuple(sorted(set(d) | {"n_gen"}))
+                     for name, (_, d, _) in ALGORITHMS.items()}
+
+
+def make_algorithm(name, problem, options=None):
+    """A configured pymoo algorithm for ``problem``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ALGORITHMS` (see the module docstring).
+    problem : pymoo.core.problem.Problem
+        The problem it will run on (objective count, repair mode, genome via
+        ``problem.design_space``).
+    options : dict or None
+        Overrides of the defaults in :data:`ALGORITHMS`, plus ``n_gen`` (generation-count
+        termination). ``cmaes`` options: ``sigma`` (initial step in the normalised box
+        [0, 1]^n_var), ``pop_size`` (None: CMA's default), ``restarts`` (IPOP), ``n_x0``
+        (A.1 designs evaluated to choose x0, the best is taken).
+
+    Returns
+    -------
+    pymoo.core.algorithm.Algorithm
+
+    Raises
+    ------
+    ValueError
+        Unknown name or option (naming the allowed ones), an objective count the algorithm
+        does not handle, or ``cmaes`` on a constrained problem without ``repair=True``.
+
+    Notes
+    -----
+    pymoo's CMAES keeps the state of the cma library in a generator that is dropped when the
+    algorithm is pickled (``CMAES.__getstate__``): a checkpointed CMAES run cannot be resumed,
+    it restarts. The cma library also reseeds numpy's global random generator from the seed.
+    """
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; allowed: {sorted(ALGORITHMS)}")
+    builder, defaults, objectives = ALGORITHMS[name]
+    options = {} if options is None else options
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be a dict or None, got {options!r}")
+    unknown = sorted(set(options) - set(ALGORITHM_OPTIONS[name]))
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for {name!r}; allowed: "
+                         f"{list(ALGORITHM_OPTIONS[name])}")
+    n_obj = problem.n_obj
+    if objectives == "single" and n_obj != 1:
+        raise ValueError(f"{name!r} is single-objective, the problem has n_obj={n_obj}")
+    if objectives == "multi" and n_obj < 2:
+        raise ValueError(f"{name!r} is multi-objective, the problem has n_obj={n_obj}")
+    merged = {**defaults, **{k: v for k, v in options.items() if k != "n_gen"}}
+    algorithm = builder(problem, merged)
+    n_gen = options.get("n_gen")
+    if n_gen is not None:
+        if isinstance(n_gen, bool) or not isinstance(n_gen, numbers.Integral) or n_gen < 1:
+            raise ValueError(f"n_gen must be an integer >= 1, got {n_gen!r}")
+        algorithm.termination = MaximumGenerationTermination(int(n_gen))
+    return algorithm

@@ -1,0 +1,319 @@
+"""Runners: where the peels of a batch run (serial, a process pool, a Dask cluster).
+
+A runner has one method, ``map(fn, items) -> list`` (results in the order of ``items``), and
+``close()``; every runner is a context manager. ``fn`` must be a module-level function and the
+items small picklable values: the peel problems ship :func:`peelshape.problems.peel.peel_design`
+with one :class:`~peelshape.problems.peel.PeelJob` per design, never the problem itself.
+
+One thread per peel. A peel is a sequential Newton path; the parallelism is across designs, so
+every worker (and a serial run) limits BLAS / OpenMP / numba to one thread: otherwise two
+workers on two cores would each start a thread pool and fight over the cores. Environment
+variables (:data:`THREAD_VARIABLES`) act only on libraries loaded after they are set: the
+process pool therefore spawns its workers with them in the environment (``spawn`` start
+method) and the Dask nannies set them before spawning (``distributed.nanny.pre-spawn-environ``);
+in addition every worker, and the serial runner around each ``map``, applies
+``threadpoolctl.threadpool_limits(1)``. peelshape's compiled kernels are serial (no numba
+``parallel``), so numba's thread pool is never started: ``NUMBA_NUM_THREADS`` is set only in
+fresh workers, never toggled in a running process (numba refuses a change once its threading
+layer is up). The same seed gives bit-identical results with every runner
+(tests/test_evaluation.py).
+
+This module imports nothing from the rest of peelshape, and Dask only when a
+:class:`DaskRunner` is made.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+__all__ = [
+    "THREAD_VARIABLES",
+    "limit_threads",
+    "single_thread_environ",
+    "Runner",
+    "SerialRunner",
+    "ProcessRunner",
+    "DaskRunner",
+    "make_runner",
+]
+
+#: Environment variables that size the thread pools of OpenMP, OpenBLAS and MKL (set while
+#: peeling) and numba (set in new workers only).
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+WORKER_VARIABLES = THREAD_VARIABLES + ("NUMBA_NUM_THREADS",)
+
+_ONE_THREAD = {name: "1" for name in THREAD_VARIABLES}
+
+
+@contextlib.contextmanager
+def single_thread_environ():
+    """Set :data:`THREAD_VARIABLES` to 1 in ``os.environ``; restore them on exit.
+
+    Affects libraries loaded afterwards and child processes started meanwhile.
+    """
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    os.environ.update(_ONE_THREAD)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _threadpool_limits():
+    """``threadpoolctl.threadpool_limits(1)`` (a context manager), or None without it."""
+    try:
+        import threadpoolctl
+    except ImportError:
+        return None
+    return threadpoolctl.threadpool_limits(limits=1)
+
+
+@contextlib.contextmanager
+def limit_threads():
+    """One thread for BLAS / OpenMP inside the block (the serial runner's setting).
+
+    Sets :data:`THREAD_VARIABLES` (for libraries loaded inside the block) and applies
+    ``threadpoolctl`` limits (for BLAS / OpenMP already loaded); restored on exit.
+    """
+    limits = _threadpool_limits()
+    with single_thread_environ():
+        try:
+            yield
+        finally:
+            if limits is not None:
+                limits.unregister()
+
+
+#: threadpoolctl limits applied in a worker process, kept alive for the process lifetime.
+_WORKER_LIMITS = []
+
+
+def _init_worker():
+    """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good."""
+    os.environ.update({name: "1" for name in WORKER_VARIABLES})
+    limits = _threadpool_limits()
+    if limits is not None:
+        _WORKER_LIMITS.append(limits)
+
+
+class Runner:
+    """Base of the runners: ``map``, ``close`` and the context-manager protocol."""
+
+    #: Number of designs evaluated at the same time.
+    n_workers = 1
+
+    def map(self, fn, items):
+        """``[fn(item) for item in items]``, in order.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level (picklable) function of one argument.
+        items : iterable
+
+        Returns
+        -------
+        list
+        """
+        raise NotImplementedError
+
+    def close(self):
+        """Release workers, pools or clients (idempotent)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _refuse_pickle(self):
+    raise TypeError(f"{type(self).__name__} cannot be pickled: attach it to the problem in the "
+                    "process that runs the optimisation (problem.attach_runner)")
+
+
+class SerialRunner(Runner):
+    """Evaluate in this process, one item after the other, with :func:`limit_threads`."""
+
+    def map(self, fn, items):
+        with limit_threads():
+            return [fn(item) for item in items]
+
+    def __repr__(self):
+        return "SerialRunner()"
+
+
+def _check_workers(name, value):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return value
+
+
+class ProcessRunner(Runner):
+    """A :class:`concurrent.futures.ProcessPoolExecutor` of ``n_workers`` processes.
+
+    Workers are started with the ``spawn`` method (a fresh interpreter: no state forked from
+    a parent that may run threads, and the one-thread environment takes effect before numpy
+    loads BLAS), lazily on the first ``map``, which sets :data:`THREAD_VARIABLES` while it
+    submits; each worker runs :func:`_init_worker` first. Scripts that use it need the usual
+    ``if __name__ == "__main__":`` guard.
+
+    Parameters
+    ----------
+    n_workers : int
+        Worker processes (>= 1).
+    """
+
+    def __init__(self, n_workers=2):
+        self.n_workers = _check_workers("n_workers", n_workers)
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.n_workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker)
+
+    def map(self, fn, items):
+        if self._pool is None:
+            raise RuntimeError("the ProcessRunner is closed")
+        # workers are spawned on demand inside submit: they inherit this environment
+        with single_thread_environ():
+            futures = [self._pool.submit(fn, item) for item in items]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    __getstate__ = _refuse_pickle
+
+    def __repr__(self):
+        return f"ProcessRunner(n_workers={self.n_workers})"
+
+
+class DaskRunner(Runner):
+    """Evaluate on a Dask cluster through a :class:`distributed.Client`.
+
+    With ``address=None`` a :class:`distributed.LocalCluster` of ``n_workers`` single-threaded
+    worker processes is started (and closed by :meth:`close`); otherwise the runner connects to
+    the running scheduler at ``address`` (and only closes its client).
+
+    On a SLURM cluster, dask-jobqueue starts the workers as batch jobs::
+
+        from dask_jobqueue import SLURMCluster
+        cluster = SLURMCluster(
+            cores=1, processes=1, memory="2GB", walltime="12:00:00",
+            job_script_prologue=["export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 "
+                                 "MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1"])
+        cluster.scale(jobs=32)           # 32 single-core workers
+        runner = DaskRunner(address=cluster.scheduler_address)
+
+    (``cluster.scheduler_address`` is a string such as ``"tcp://10.0.0.5:8786"``; the same
+    string works as ``make_runner(dask="tcp://10.0.0.5:8786")`` or the CLI's ``--dask``
+    option.) Without dask-jobqueue, start ``dask scheduler --scheduler-file sched.json`` in one
+    job step and ``dask worker --scheduler-file sched.json --nthreads 1 --nworkers 1`` in each
+    of the others (srun), then read the address from ``sched.json``. The workers must be able
+    to import peelshape (same environment). On connection every worker runs the one-thread
+    initializer (:func:`_init_worker`).
+
+    Parameters
+    ----------
+    address : str or None
+        Scheduler address; None: a local cluster.
+    n_workers : int
+        Workers of the local cluster (ignored with an address).
+    """
+
+    def __init__(self, address=None, n_workers=2):
+        from distributed import Client
+
+        self.address = address
+        self._cluster = None
+        if address is None:
+            import dask
+            from distributed import LocalCluster
+
+            self.n_workers = _check_workers("n_workers", n_workers)
+            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+            environ.update({name: "1" for name in WORKER_VARIABLES})
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                self._cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None)
+            self._client = Client(self._cluster)
+        else:
+            if not isinstance(address, str) or not address:
+                raise ValueError(f"address must be a scheduler address string or None, "
+                                 f"got {address!r}")
+            self._client = Client(address)
+            self.n_workers = max(1, len(self._client.scheduler_info().get("workers", {})))
+        self._client.run(_init_worker)
+
+    @property
+    def client(self):
+        """The :class:`distributed.Client`."""
+        return self._client
+
+    def map(self, fn, items):
+        if self._client is None:
+            raise RuntimeError("the DaskRunner is closed")
+        items = list(items)
+        if not items:
+            return []
+        # pure=False: every item is a task of its own, even if two designs coincide
+        futures = self._client.map(fn, items, pure=False)
+        try:
+            return self._client.gather(futures)
+        finally:
+            for f in futures:
+                f.release()
+
+    def close(self):
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    __getstate__ = _refuse_pickle
+
+    def __repr__(self):
+        where = "local" if self.address is None else repr(self.address)
+        return f"DaskRunner({where}, n_workers={self.n_workers})"
+
+
+def make_runner(workers=1, dask=None):
+    """The runner of a run's settings (CLI ``--workers`` / ``--dask``).
+
+    Parameters
+    ----------
+    workers : int
+        Processes (without ``dask``: 1 = serial) or local Dask workers (``dask="local"``).
+    dask : str or None
+        None: no Dask; ``"local"``: a :class:`DaskRunner` on a local cluster of ``workers``
+        processes; any other string: the address of a running scheduler.
+
+    Returns
+    -------
+    Runner
+    """
+    _check_workers("workers", workers)
+    if dask is None:
+        return SerialRunner() if workers == 1 else ProcessRunner(workers)
+    if not isinstance(dask, str) or not dask:
+        raise ValueError(f"dask must be None, 'local' or a scheduler address, got {dask!r}")
+    if dask == "local":
+        return DaskRunner(n_workers=workers)
+    return DaskRunner(address=dask)

@@ -1,0 +1,535 @@
+"""The peel optimisation problems (SPEC §4): the weighted cost and the three-objective form.
+
+Both problems share one evaluation (:class:`PeelProblem`):
+
+1. with ``repair=True`` the genomes are first moved onto box, curvature and volume by
+   :func:`~peelshape.operators.kernels.repair_designs` (for algorithms without a repair hook,
+   such as pymoo's CMAES); the evaluated genomes are recorded in ``out["X_eval"]``;
+2. the cheap geometric constraints (volume, curvature; the box) are evaluated for the whole
+   batch;
+3. only the geometrically feasible designs are peeled, one :func:`peel_design` call each,
+   through the problem's runner (:mod:`peelshape.evaluation`; serial by default);
+4. the energies are normalised by the reference strip (SPEC §4 "Normalisation").
+
+Constraint layout (``G <= 0`` feasible, ``n_ieq_constr = space.n_constr + 1``)::
+
+    G[:, :-1]   DesignSpace.constraint_values: [volume (1), H curvature (n - 2),
+                W curvature (n - 2)], tolerance included
+    G[:, -1]    the quasi-static peel (SPEC §4 "a posteriori"):
+                -1.0  the peel reached detachment          (status 0, STATUS_DETACHED)
+                 1.0  the peel failed, or the model cannot (status 1, STATUS_FAILED)
+                      represent the design (ValueError, e.g. |H'| >= 2)
+                 0.0  not peeled: the geometric columns    (status 2, STATUS_SKIPPED)
+                      already show the violation
+                 1.0  not peeled: the design leaves the    (status 2, STATUS_SKIPPED)
+                      box (xl/xu), which no G column shows
+
+Every design that did not detach therefore has ``CV > 0``. Non-finite genomes are skipped,
+their geometric columns set to 1.0: G, F and every extra key are finite for every
+individual (NaN in G breaks pymoo's tournaments); only ``X_eval`` repeats such a genome as
+given.
+
+Extra ``out`` keys, one value per individual (pymoo stores them as float64; read them with
+``pop.get(key)``): ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (energies, E L0^3), ``ext_norm``,
+``int_norm``, ``c_norm`` (normalised by the reference), ``u_inf`` (lift at detachment),
+``P_max`` (largest peel force), ``status`` (0, 1, 2 as above), ``n_newton`` (linear solves),
+and ``X_eval`` (n_var values: the genome that was evaluated). Sentinels: a design that did not
+detach has all six energies 0.0 (a detached peel has strictly positive ones); ``u_inf`` and
+``P_max`` hold the lift and force reached by a failed peel, 0.0 if none ran; ``n_newton`` is 0
+if no peel ran. F of such a design is :data:`FAILED_COST` in every objective.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import numbers
+from dataclasses import fields
+from typing import NamedTuple
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from peelshape.evaluation import SerialRunner, limit_threads
+from peelshape.geometry import DesignSpace
+from peelshape.operators.kernels import repair_designs
+from peelshape.simulate import Adhesion, PeelSetup, Solver, Strip, simulate
+
+__all__ = [
+    "FAILED_COST",
+    "STATUS_DETACHED",
+    "STATUS_FAILED",
+    "STATUS_SKIPPED",
+    "PEEL_KEYS",
+    "EXTRA_KEYS",
+    "REFERENCE_HEIGHT",
+    "REFERENCE_WIDTH",
+    "REFERENCE_CONTACT_FRACTION",
+    "PeelJob",
+    "peel_setup",
+    "peel_design",
+    "reference_energies",
+    "weighted_cost",
+    "PeelProblem",
+    "WeightedPeelProblem",
+    "ThreeObjectivePeelProblem",
+]
+
+#: Objective value of every design that did not detach (large, finite: never NaN or inf).
+FAILED_COST = 1e6
+
+#: ``out["status"]`` codes.
+STATUS_DETACHED, STATUS_FAILED, STATUS_SKIPPED = 0, 1, 2
+
+#: Last G column per outcome (see the module docstring).
+_PEEL_G = {STATUS_DETACHED: -1.0, STATUS_FAILED: 1.0, STATUS_SKIPPED: 0.0}
+_PEEL_G_OUT_OF_BOX = 1.0
+
+#: Keys of the record :func:`peel_design` returns.
+PEEL_KEYS = ("status", "Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max", "n_newton")
+
+#: Extra ``out`` keys of the peel problems (besides F, G and X_eval).
+EXTRA_KEYS = ("Pi_ext", "Pi_int_max", "Pi_c", "ext_norm", "int_norm", "c_norm", "u_inf",
+              "P_max", "status", "n_newton")
+
+#: The reference strip of SPEC §3/§4: uniform H = 25, W = 150, L_c = 0.5 L (always).
+REFERENCE_HEIGHT = 25.0
+REFERENCE_WIDTH = 150.0
+REFERENCE_CONTACT_FRACTION = 0.5
+
+#: Options that have their own problem argument and may not appear in ``solver_options``.
+_OWN_ARGUMENTS = {"n_elements": "n_el_h", "contact_length": "contact_length"}
+
+
+# ---------------------------------------------------------------------------------------------
+# one peel: what the runners ship to workers
+# ---------------------------------------------------------------------------------------------
+
+
+class PeelJob(NamedTuple):
+    """Everything one peel needs, small enough to ship to a worker (a plain tuple).
+
+    Attributes
+    ----------
+    height, width : tuple of float
+        Nodal H and W on the optimisation mesh, n values each.
+    length : float
+        Strip length ``L``.
+    contact_length : float
+        Adhesive length ``L_c``.
+    n_el_h : int
+        FE elements.
+    solver_options : dict
+        Extra :class:`~peelshape.simulate.Solver` / :class:`~peelshape.simulate.Adhesion`
+        fields, passed to :meth:`PeelSetup.with_options`.
+    backend : str
+        Simulator backend.
+    """
+
+    height: tuple
+    width: tuple
+    length: float
+    contact_length: float
+    n_el_h: int
+    solver_options: dict
+    backend: str
+
+
+def peel_setup(height, width, length, contact_length, n_el_h, solver_options, backend):
+    """The :class:`~peelshape.simulate.PeelSetup` of one design (the fields of :class:`PeelJob`).
+
+    Raises
+    ------
+    ValueError
+        For options the simulator rejects, or a geometry it cannot represent.
+    """
+    setup = PeelSetup(
+        Strip(tuple(height), tuple(width), float(length)),
+        adhesion=Adhesion(contact_length=float(contact_length)),
+        solver=Solver(n_elements=int(n_el_h)),
+        backend=backend,
+    )
+    return setup.with_options(**solver_options) if solver_options else setup
+
+
+def _not_detached(u_inf=0.0, P_max=0.0, n_newton=0, status=STATUS_FAILED):
+    return {"status": int(status), "Pi_ext": 0.0, "Pi_int_max": 0.0, "Pi_c": 0.0,
+            "u_inf": _finite_or(u_inf, 0.0), "P_max": _finite_or(P_max, 0.0),
+            "n_newton": int(n_newton)}
+
+
+def _finite_or(value, sentinel):
+    value = float(value)
+    return value if math.isfinite(value) else float(sentinel)
+
+
+def peel_design(job):
+    """Peel one design: the module-level (picklable) function the runners call.
+
+    Parameters
+    ----------
+    job : PeelJob or tuple
+        ``(height, width, length, contact_length, n_el_h, solver_options, backend)``.
+
+    Returns
+    -------
+    dict
+        Keys :data:`PEEL_KEYS`, plain floats and ints: ``status`` 0 (detached) or 1 (failed:
+        the peel did not reach detachment, gave non-finite energies, or the model cannot
+        represent the geometry), the energies ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (0.0 when
+        not detached), ``u_inf``, ``P_max``, ``n_newton``.
+    """
+    job = PeelJob(*job)
+    try:
+        result = simulate(peel_setup(*job))
+    except ValueError:  # the geometry cannot be represented (e.g. |H'| >= 2)
+        return _not_detached()
+    energies = (result.external_work, result.max_internal_energy, result.contact_energy)
+    if result.status != "detached" or not all(math.isfinite(e) and e > 0 for e in energies):
+        return _not_detached(result.u_detach, result.max_peel_force, result.n_newton)
+    return {"status": STATUS_DETACHED, "Pi_ext": float(energies[0]),
+            "Pi_int_max": float(energies[1]), "Pi_c": float(energies[2]),
+            "u_inf": float(result.u_detach), "P_max": float(result.max_peel_force),
+            "n_newton": int(result.n_newton)}
+
+
+# ---------------------------------------------------------------------------------------------
+# normalisation and cost
+# ---------------------------------------------------------------------------------------------
+
+
+def _options_key(solver_options):
+    return tuple(sorted(dict(solver_options or {}).items()))
+
+
+@functools.lru_cache(maxsize=32)
+def _reference_cached(length, n_el_h, options_key, backend):
+    L = float(length)
+    job = PeelJob((REFERENCE_HEIGHT,) * 2, (REFERENCE_WIDTH,) * 2, L,
+                  REFERENCE_CONTACT_FRACTION * L, int(n_el_h), dict(options_key), backend)
+    with limit_threads():  # as every design's peel
+        result = simulate(peel_setup(*job))
+    if result.status != "detached":
+        raise ValueError(
+            f"the reference strip (H={REFERENCE_HEIGHT}, W={REFERENCE_WIDTH}, L={L}, "
+            f"L_c={REFERENCE_CONTACT_FRACTION} L) did not detach with n_el_h={n_el_h}, "
+            f"solver_options={dict(options_key)!r}, backend={backend!r}: {result.reason}; "
+            "the energies cannot be normalised (SPEC §4)"
+        )
+    return (float(result.external_work), float(result.max_internal_energy),
+            float(result.contact_energy))
+
+
+def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="numpy"):
+    """Energies of the reference strip of SPEC §4, the normalisation of every study.
+
+    The uniform strip ``H = 25``, ``W = 150`` with ``L_c = 0.5 L`` whatever the study's
+    ``L_c``, peeled with the run's FE mesh, solver options and backend (SPEC §4: the paper's
+    Table 5 normalises ``L_c = 0.75 L`` this way). Cached per argument set in the calling
+    process (the peel is deterministic).
+
+    Parameters
+    ----------
+    length : float
+        Strip length ``L``.
+    n_el_h : int
+        FE elements.
+    solver_options : dict or None
+        As for :func:`peel_setup`.
+    backend : str
+
+    Returns
+    -------
+    tuple of float
+        ``(Pi_ext^ref, Pi_int^ref, Pi_c^ref)``: external work to detachment, largest internal
+        energy, contact energy ``w_adh A_c``.
+
+    Raises
+    ------
+    ValueError
+        For options the simulator rejects, or if the reference strip does not detach.
+    """
+    try:
+        key = _options_key(solver_options)
+        hash(key)
+    except TypeError:  # unhashable option values: no caching
+        return _reference_cached.__wrapped__(float(length), int(n_el_h),
+                                             _options_key(solver_options), backend)
+    return _reference_cached(float(length), int(n_el_h), key, backend)
+
+
+def weighted_cost(ext_norm, int_norm, c_norm, c_p=1.0, c_c=1.0):
+    """``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (SPEC §4), elementwise.
+
+    Parameters
+    ----------
+    ext_norm, int_norm, c_norm : array_like
+        Normalised ``Pi_ext^inf``, ``Pi_int^max``, ``Pi_c^inf`` (broadcast together).
+    c_p, c_c : float
+        Weights (>= 0).
+
+    Returns
+    -------
+    ndarray or float
+    """
+    return c_p / np.asarray(ext_norm, dtype=float) + np.asarray(int_norm, dtype=float) \
+        + c_c / np.asarray(c_norm, dtype=float)
+
+
+# ---------------------------------------------------------------------------------------------
+# problems
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_weight(name, value):
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not math.isfinite(value) or value < 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+class PeelProblem(Problem):
+    """Common base of the peel problems: validation, reference, constraints, peels.
+
+    Subclasses set ``n_obj`` and implement :meth:`_objectives`.
+
+    Parameters
+    ----------
+    space : DesignSpace or None
+        Design variables and geometric constraints; None: ``DesignSpace()`` (paper Table 11).
+    n_obj : int
+    contact_length : float or None
+        Adhesive length ``L_c`` in (0, L]; None: ``0.5 L``.
+    n_el_h : int or None
+        FE elements, a positive multiple of ``space.n_el_opt`` (so the FE mesh contains the
+        design nodes); None: ``4 n_el_opt`` (SPEC §4).
+    solver_options : dict or None
+        :class:`~peelshape.simulate.Solver` and :class:`~peelshape.simulate.Adhesion` fields
+        (e.g. ``{"du_max": 0.5}``), except ``n_elements`` (use ``n_el_h``) and
+        ``contact_length``. They apply to the designs and to the reference.
+    backend : str
+        Simulator backend (e.g. ``"numpy"``).
+    runner : object or None
+        Anything with ``map(fn, items) -> list`` (:mod:`peelshape.evaluation`); None: serial.
+        Not pickled (see :meth:`attach_runner`).
+    repair : bool
+        Move genomes onto the feasible set before evaluating them (for algorithms without a
+        repair hook, e.g. pymoo's CMAES); ``out["X_eval"]`` records what was evaluated.
+
+    Attributes
+    ----------
+    design_space : DesignSpace
+        Read by the paper operators and the repair.
+    ref_external_work, ref_max_internal_energy, ref_contact_energy : float
+        The reference energies (:func:`reference_energies`), computed once in ``__init__``.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, the value and what is allowed; also when the reference strip does
+        not detach with these options.
+    """
+
+    def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
+                 solver_options=None, backend="numpy", runner=None, repair=False):
+        space = DesignSpace() if space is None else space
+        if not isinstance(space, DesignSpace):
+            raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
+        L = float(space.length)
+        if contact_length is None:
+            contact_length = 0.5 * L
+        if (isinstance(contact_length, bool) or not isinstance(contact_length, numbers.Real)
+                or not math.isfinite(contact_length) or not 0 < contact_length <= L):
+            raise ValueError(f"contact_length must be a number in (0, L] = (0, {L}], "
+                             f"got {contact_length!r}")
+        if n_el_h is None:
+            n_el_h = 4 * space.n_el_opt
+        if (isinstance(n_el_h, bool) or not isinstance(n_el_h, numbers.Integral) or n_el_h < 1
+                or n_el_h % space.n_el_opt):
+            raise ValueError(f"n_el_h must be a positive integer multiple of n_el_opt = "
+                             f"{space.n_el_opt} (the FE mesh must contain the design nodes), "
+                             f"got {n_el_h!r}")
+        solver_options = {} if solver_options is None else solver_options
+        if not isinstance(solver_options, dict):
+            raise ValueError(f"solver_options must be a dict, got {solver_options!r}")
+        allowed = sorted(({f.name for f in fields(Solver)} | {f.name for f in fields(Adhesion)})
+                         - set(_OWN_ARGUMENTS))
+        for key in solver_options:
+            if key in _OWN_ARGUMENTS:
+                raise ValueError(f"solver_options may not set {key!r}: use the problem's "
+                                 f"{_OWN_ARGUMENTS[key]} argument")
+            if key not in allowed:
+                raise ValueError(f"unknown solver_options key {key!r}; allowed: {allowed}")
+        if not isinstance(backend, str):
+            raise ValueError(f"backend must be a string, got {backend!r}")
+        if runner is not None and not callable(getattr(runner, "map", None)):
+            raise ValueError(f"runner must have a map(fn, items) method or be None, "
+                             f"got {type(runner).__name__}")
+        if not isinstance(repair, bool):
+            raise ValueError(f"repair must be True or False, got {repair!r}")
+
+        self.design_space = space
+        self.contact_length = float(contact_length)
+        self.n_el_h = int(n_el_h)
+        self.solver_options = dict(solver_options)
+        self.backend = backend
+        self.repair = repair
+        # in the main process, before the problem is sent anywhere (SPEC §4); also validates
+        # the options and the backend through the simulator's own checks
+        ref = reference_energies(L, self.n_el_h, self.solver_options, backend)
+        self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
+        super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=space.n_constr + 1,
+                         xl=space.xl, xu=space.xu)
+        self.runner = runner
+
+    # ---- runner and pickling --------------------------------------------------------------
+
+    def attach_runner(self, runner):
+        """Use ``runner`` for the peels (None: serial); returns the problem."""
+        if runner is not None and not callable(getattr(runner, "map", None)):
+            raise ValueError(f"runner must have a map(fn, items) method or be None, "
+                             f"got {type(runner).__name__}")
+        self.runner = runner
+        return self
+
+    def __getstate__(self):
+        # the problem travels (checkpoints, pymoo's parallel tasks): config and plain floats
+        # only, never the runner (pools and clients do not pickle, and must not be copied)
+        state = self.__dict__.copy()
+        state["runner"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+    @property
+    def reference(self):
+        """``(ref_external_work, ref_max_internal_energy, ref_contact_energy)``."""
+        return (self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy)
+
+    def job(self, x):
+        """The :class:`PeelJob` of one genome ``x``, shape (n_var,)."""
+        H, W = self.design_space.split(x)
+        return PeelJob(tuple(float(v) for v in H), tuple(float(v) for v in W),
+                       float(self.design_space.length), self.contact_length, self.n_el_h,
+                       dict(self.solver_options), self.backend)
+
+    # ---- evaluation -----------------------------------------------------------------------
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        # X: (m, n_var) -> F (m, n_obj), G (m, n_constr + 1), extra keys (m,), X_eval (m, n_var)
+        space = self.design_space
+        X = np.asarray(X, dtype=float)
+        m = len(X)
+        finite = np.all(np.isfinite(X), axis=1)
+        X_eval = X.copy()
+        if self.repair and np.any(finite):
+            X_eval[finite] = repair_designs(space, X[finite]).X
+        G_geo = np.ones((m, space.n_constr))
+        G_geo[finite] = space.constraint_values(X_eval[finite])
+        G_geo[~np.isfinite(G_geo)] = 1.0
+        in_box = np.zeros(m, dtype=bool)
+        in_box[finite] = space.genome.box_ok(space.genome.to_curves(X_eval[finite]))
+        geo_ok = in_box & np.all(G_geo <= 0.0, axis=1)
+
+        status = np.full(m, STATUS_SKIPPED, dtype=int)
+        raw = {key: np.zeros(m) for key in ("Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max")}
+        n_newton = np.zeros(m, dtype=int)
+        idx = np.flatnonzero(geo_ok)
+        if len(idx):
+            runner = self.runner if self.runner is not None else SerialRunner()
+            records = runner.map(peel_design, [self.job(X_eval[i]) for i in idx])
+            for i, rec in zip(idx, records):
+                status[i] = rec["status"]
+                for key in raw:
+                    raw[key][i] = rec[key]
+                n_newton[i] = rec["n_newton"]
+
+        ok = status == STATUS_DETACHED
+        norm = {
+            "ext_norm": np.where(ok, raw["Pi_ext"] / self.ref_external_work, 0.0),
+            "int_norm": np.where(ok, raw["Pi_int_max"] / self.ref_max_internal_energy, 0.0),
+            "c_norm": np.where(ok, raw["Pi_c"] / self.ref_contact_energy, 0.0),
+        }
+        F = np.full((m, self.n_obj), FAILED_COST)
+        if np.any(ok):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                F[ok] = self._objectives(norm["ext_norm"][ok], norm["int_norm"][ok],
+                                         norm["c_norm"][ok])
+        bad = ok & ~np.all(np.isfinite(F), axis=1)  # never NaN or inf: count it as failed
+        if np.any(bad):
+            status[bad] = STATUS_FAILED
+            F[bad] = FAILED_COST
+            for values in [raw["Pi_ext"], raw["Pi_int_max"], raw["Pi_c"], *norm.values()]:
+                values[bad] = 0.0
+
+        g_peel = np.select([status == STATUS_DETACHED, status == STATUS_FAILED],
+                           [_PEEL_G[STATUS_DETACHED], _PEEL_G[STATUS_FAILED]],
+                           _PEEL_G[STATUS_SKIPPED])
+        g_peel[(status == STATUS_SKIPPED) & ~in_box & np.all(G_geo <= 0.0, axis=1)] = \
+            _PEEL_G_OUT_OF_BOX
+        out["F"] = F
+        out["G"] = np.column_stack([G_geo, g_peel])
+        out.update(raw)
+        out.update(norm)
+        out["status"] = status
+        out["n_newton"] = n_newton
+        out["X_eval"] = X_eval
+
+    def _objectives(self, ext_norm, int_norm, c_norm):
+        """Objectives of detached designs: arrays (k,) -> (k, n_obj)."""
+        raise NotImplementedError
+
+
+class WeightedPeelProblem(PeelProblem):
+    """Minimise ``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (SPEC §4), ``n_obj = 1``.
+
+    Parameters
+    ----------
+    space : DesignSpace or None
+    c_p, c_c : float
+        Weights of the external work and the contact energy, finite, >= 0, not both 0 (that
+        leaves the internal energy alone, whose minimum is simply the least strip).
+    **kwargs
+        ``contact_length``, ``n_el_h``, ``solver_options``, ``backend``, ``runner``,
+        ``repair``: see :class:`PeelProblem` (constraints, sentinels, extra keys in the
+        module docstring).
+
+    Examples
+    --------
+    >>> problem = WeightedPeelProblem(DesignSpace(n_el_opt=10), n_el_h=40,
+    ...                               solver_options={"du_max": 0.5})  # doctest: +SKIP
+    """
+
+    def __init__(self, space=None, c_p=1.0, c_c=1.0, **kwargs):
+        c_p = _check_weight("c_p", c_p)
+        c_c = _check_weight("c_c", c_c)
+        if c_p == 0 and c_c == 0:
+            raise ValueError("c_p and c_c must not both be 0 (got c_p=0, c_c=0): the cost "
+                             "would reward the internal energy alone, i.e. the least strip")
+        self.c_p, self.c_c = c_p, c_c
+        super().__init__(space, n_obj=1, **kwargs)
+
+    def _objectives(self, ext_norm, int_norm, c_norm):
+        return weighted_cost(ext_norm, int_norm, c_norm, self.c_p, self.c_c)[:, None]
+
+
+class ThreeObjectivePeelProblem(PeelProblem):
+    """Minimise ``F = (-ext_norm, int_norm, -c_norm)`` (SPEC §4 three-objective form).
+
+    Same constraints, options and extra keys as :class:`WeightedPeelProblem`; a design that
+    did not detach gets ``F = (FAILED_COST,) * 3``. SPEC §4: hypervolume with reference point
+    (0, 3, 0).
+
+    Parameters
+    ----------
+    space : DesignSpace or None
+    **kwargs
+        See :class:`PeelProblem`.
+    """
+
+    def __init__(self, space=None, **kwargs):
+        super().__init__(space, n_obj=3, **kwargs)
+
+    def _objectives(self, ext_norm, int_norm, c_norm):
+        return np.column_stack([-ext_norm, int_norm, -c_norm])
