@@ -19,6 +19,8 @@ def _benchmark(args):
         options["section_law"] = args.section_law
     if args.contact_forces is not None:
         options["contact_forces"] = args.contact_forces
+    if args.backend is not None:
+        options["backend"] = args.backend
     rows = run_benchmark(args.out, workers=args.workers, **options)
     plots = benchmark_figures(args.out)
     print(f"\n{'rank':>4} {'H':>4} {'W':>4} {'psi':>7} {'ext':>6} {'int':>6} {'c':>6} status")
@@ -43,6 +45,8 @@ def main(argv=None):
     b.add_argument("--section-law", choices=("exact", "thick"), default=None)
     b.add_argument("--contact-forces", choices=("potential", "no_moment", "lever_arm"),
                    default=None)
+    b.add_argument("--backend", choices=("numba", "numpy"), default=None,
+                   help="numba: compiled fast path (default); numpy: the plain reference")
     b.set_defaults(func=_benchmark)
     args = parser.parse_args(argv)
     try:

@@ -268,8 +268,9 @@ class PeelSetup:
     snapshot_u : tuple of float
         Lifts at which deformed configurations are stored (the first equilibrium at or
         beyond each).
-    backend : {"numpy", "numba"}
-        Implementation of the peel (see :data:`BACKENDS`).
+    backend : {"numba", "numpy"}
+        Implementation of the peel (see :data:`BACKENDS`): the compiled fast path by default,
+        the plain vectorised-numpy path as the reference it is tested against.
     """
 
     strip: Strip
@@ -277,7 +278,7 @@ class PeelSetup:
     adhesion: Adhesion = field(default_factory=Adhesion)
     solver: Solver = field(default_factory=Solver)
     snapshot_u: tuple = ()
-    backend: str = "numpy"
+    backend: str = "numba"
 
     def __post_init__(self):
         for name, cls in (("strip", Strip), ("material", Material), ("adhesion", Adhesion),
@@ -372,7 +373,7 @@ class PeelSetup:
                 raise ValueError(f"unknown {part} key(s) {sorted(bad)}; allowed: "
                                  f"{sorted(names)}")
         return cls(strip, Material(**md), Adhesion(**ad), Solver(**sv),
-                   tuple(d.get("snapshot_u", ())), d.get("backend", "numpy"))
+                   tuple(d.get("snapshot_u", ())), d.get("backend", "numba"))
 
 
 # ---------------------------------------------------------------------------------------

@@ -19,6 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
+# Floating-point licences for the compiler: fused multiply-adds and reciprocals only (no
+# "no-NaN" assumptions: the drivers test for non-finite values).
+_FM = {"contract", "arcp"}
+
 KL = 5
 KV = 10                 # row of the diagonal
 NROWS = 16              # 2 KL + KU + 1
@@ -56,7 +60,7 @@ def law_parameters(model):
             float(model.cutoff[0]), float(model.cutoff[1]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_FM)
 def _edge(r, c9, c3):
     """p, p', gamma at gap r."""
     inv = 1.0 / r
@@ -71,7 +75,7 @@ def _edge(r, c9, c3):
     return p, dp, g
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _p_derivative(r, c9, c3, k):
     """k-th derivative of p at r."""
     a9, a3 = c9, c3
@@ -84,7 +88,7 @@ def _p_derivative(r, c9, c3, k):
     return a9 * r ** (-n9) + a3 * r ** (-n3)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def line_potential(y, c, s, H, W, c9, c3, law):
     """phi and its (y, theta) derivatives at one point (cf. physics.adhesion)."""
     if law == THICK:
@@ -132,7 +136,7 @@ def line_potential(y, c, s, H, W, c9, c3, law):
             WH * (ghh * hp * hp - gh * H * c))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_FM)
 def _scatter4(ab, K4, i0):
     """Add the (y, theta) block of both nodes of the element starting at dof i0."""
     for a in range(4):
@@ -142,7 +146,7 @@ def _scatter4(ab, K4, i0):
             ab[cb, KV + ra - cb] += K4[a, b]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def assemble(q, model, law, with_tangent, R, ab, K4):
     """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
 
@@ -302,7 +306,7 @@ def assemble(q, model, law, with_tangent, R, ab, K4):
     return e_int, e_adh
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def apply_dirichlet(ab, fixed):
     """Identity rows and columns for the ``fixed`` dofs (in place)."""
     n = ab.shape[0]
@@ -314,7 +318,7 @@ def apply_dirichlet(ab, fixed):
         ab[j, KV] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def ldlt_factor(ab):
     """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band).
 
@@ -347,7 +351,7 @@ def ldlt_factor(ab):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def ldlt_subst(ab, b):
     """Solve with the factors of :func:`ldlt_factor`; ``b`` overwritten.
 
@@ -373,7 +377,7 @@ def ldlt_subst(ab, b):
     return math.isfinite(b[0]) and math.isfinite(b[n - 1])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def lu_factor(ab, ipiv):
     """LU with partial pivoting of a general band matrix in place (LAPACK gbtf2).
 
@@ -414,7 +418,7 @@ def lu_factor(ab, ipiv):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def lu_subst(ab, b, ipiv):
     """Solve with the factors of :func:`lu_factor` (LAPACK gbtrs); ``b`` overwritten."""
     n = ab.shape[0]

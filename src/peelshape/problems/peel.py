@@ -220,7 +220,7 @@ def _reference_cached(length, n_el_h, options_key, backend):
             float(result.contact_energy))
 
 
-def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="numpy"):
+def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="numba"):
     """Energies of the reference strip of SPEC §4, the normalisation of every study.
 
     The uniform strip ``H = 25``, ``W = 150`` with ``L_c = 0.5 L`` whatever the study's
@@ -308,7 +308,8 @@ class PeelProblem(Problem):
         (e.g. ``{"du_max": 0.5}``), except ``n_elements`` (use ``n_el_h``) and
         ``contact_length``. They apply to the designs and to the reference.
     backend : str
-        Simulator backend (e.g. ``"numpy"``).
+        Simulator backend: ``"numba"`` (the fast path, default) or ``"numpy"`` (the
+        plain reference path).
     runner : object or None
         Anything with ``map(fn, items) -> list`` (:mod:`peelshape.evaluation`); None: serial.
         Not pickled (see :meth:`attach_runner`).
@@ -331,7 +332,7 @@ class PeelProblem(Problem):
     """
 
     def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
-                 solver_options=None, backend="numpy", runner=None, repair=False):
+                 solver_options=None, backend="numba", runner=None, repair=False):
         space = DesignSpace() if space is None else space
         if not isinstance(space, DesignSpace):
             raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")

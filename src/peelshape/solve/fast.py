@@ -14,6 +14,10 @@ import math
 import numpy as np
 from numba import njit
 
+# Floating-point licences for the compiler: fused multiply-adds and reciprocals only (no
+# "no-NaN" assumptions: the drivers test for non-finite values).
+_FM = {"contract", "arcp"}
+
 from ..fem.fast import (KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
                         lu_factor, lu_subst)
 from .path import (CHORD_CONTRACTION, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN, RELAX_START,
@@ -27,11 +31,10 @@ RUNNING, DETACHED_FOLD, DETACHED_FOLD_MOVING, DETACHED_GRADUAL = 0, 1, 2, 3
 FAIL_START, FAIL_UMAX, FAIL_STEPS, FAIL_NEWTON, FAIL_RELAX = 4, 5, 6, 7, 8
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _admissible(q, model, law, gap_min):
-    for v in q:
-        if not math.isfinite(v):
-            return False
+    """Gap guard of PeelDriver._admissible.  A non-finite q passes here and fails at the
+    residual check that follows every use."""
     pe, Na, Nb, pH = model[3], model[4], model[5], model[7]
     thick = int(law[2]) == THICK
     cut1 = law[5]
@@ -49,7 +52,7 @@ def _admissible(q, model, law, gap_min):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _factor(ab, fixed, ipiv, abw, symmetric):
     """Factor the tangent ``ab`` with Dirichlet rows in place: LDL^T when symmetric, pivoted
     LU when that fails or the matrix is not symmetric.  Returns 1 (LDL^T), 2 (LU) or 0."""
@@ -62,7 +65,7 @@ def _factor(ab, fixed, ipiv, abw, symmetric):
     return 2 if lu_factor(ab, ipiv) else 0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _subst(ab, b, ipiv, kind):
     """Solve with the factors of :func:`_factor` (``b`` overwritten)."""
     if kind == 1:
@@ -72,7 +75,7 @@ def _subst(ab, b, ipiv, kind):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _guarded(q, dq, out, model, law, gap_min):
     """``out = q + a dq`` with the largest ``a = 2^-k`` (k <= 10) that is admissible."""
     a = 1.0
@@ -85,7 +88,7 @@ def _guarded(q, dq, out, model, law, gap_min):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _norm2(R, free):
     acc = 0.0
     for i in range(R.shape[0]):
@@ -94,7 +97,7 @@ def _norm2(R, free):
     return math.sqrt(acc)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _residual_norm(R, free):
     res = 0.0
     for i in range(R.shape[0]):
@@ -107,7 +110,7 @@ def _residual_norm(R, free):
     return res
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, snap_u,
             out_snap, out_snap_u):
     """Append an equilibrium state (and the snapshots it reaches)."""
@@ -122,7 +125,7 @@ def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, 
     return n_rec + 1, n_shot
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newton,
             max_newton, W):
     """Newton at fixed prescribed dofs from ``q`` (updated in place), as PeelDriver._newton:
@@ -170,7 +173,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
     return False, it, e_int, e_adh, n_newton
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
     """``out = q + du v`` guarded, ``v`` the response to a unit lift through the tangent."""
     R, ab, rhs, trial, ipiv, abw, bw, K4 = W
@@ -191,7 +194,7 @@ def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
     return _guarded(q, rhs, out, model, law, gap_min)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
           out_u, out_P, out_Ei, out_Ea, out_snap, out_snap_u, counters, floats):
     """Run the peel (PeelDriver._run, compiled).  Returns the status code; records go to
