@@ -32,21 +32,32 @@ def test_reference_strip_against_the_paper(reference):
     assert r.max_peel_force == pytest.approx(7.65, rel=0.01)
     assert r.u[k] == pytest.approx(23.0, abs=1.0)
     assert r.u_detach == pytest.approx(53.0, abs=1.5)
-    before = r.adhesion_energy[-2] / r.contact_energy
+    # the path ends at the last equilibrium before the fold
+    before = r.adhesion_energy[-1] / r.contact_energy
     assert -0.30 < before < -0.20
-    assert r.peel_force[-2] == pytest.approx(4.9, rel=0.05)
-    # after the snap only a trace of contact is left (the tip corner)
-    assert abs(r.adhesion_energy[-1]) < 0.05 * r.contact_energy
+    assert r.peel_force[-1] == pytest.approx(4.9, rel=0.05)
     assert r.reason.startswith("remaining contact snapped off")
     assert r.n_snaps == 0
+
+
+def test_following_the_final_snap_to_rest(reference):
+    """SPEC §8: after the snap the strip rests on its tip corner with a tiny force; where it
+    lands enters no result."""
+    r = simulate(PeelSetup(Strip.uniform()).with_options(follow_final_snap=True))
+    assert r.status == "detached"
+    assert abs(r.adhesion_energy[-1]) < 0.05 * r.contact_energy
+    assert abs(r.peel_force[-1]) < 0.2
+    assert r.u[-1] == r.u_detach
+    for name in ("external_work", "max_internal_energy", "u_detach", "max_peel_force"):
+        assert getattr(r, name) == getattr(reference, name), name
 
 
 def test_energy_balance_along_the_path(reference):
     """``potential`` is conservative: Pi_ext(u) = Pi_int(u) + Pi_adh(u) - Pi_adh(0)."""
     r = reference
-    u, P = r.u[:-1], r.peel_force[:-1]           # equilibrium branch, before the final snap
+    u, P = r.u, r.peel_force                      # the equilibrium branch up to the fold
     work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(u) * (P[1:] + P[:-1]))])
-    stored = r.internal_energy[:-1] + r.adhesion_energy[:-1] - r.adhesion_energy[0]
+    stored = r.internal_energy + r.adhesion_energy - r.adhesion_energy[0]
     # trapezoid error ~ du^2/12 int |P''|: well below 1e-3 of the total work
     assert np.abs(work - stored).max() < 1e-3 * r.external_work
     assert work[-1] == pytest.approx(r.external_work, rel=1e-12)

@@ -406,8 +406,10 @@ class Snapshot:
 class PeelResult:
     """Outcome of one peel (L0 / E units).
 
-    Path arrays (one entry per equilibrium state, landed states after snaps included):
-    ``u``, ``peel_force`` P(u), ``internal_energy`` Pi_int(u), ``adhesion_energy`` Pi_adh(u).
+    Path arrays (one entry per equilibrium state; the landed states of partial snaps
+    included; the final snap's landing only with ``follow_final_snap``, and then it is the
+    last entry and enters no maximum): ``u``, ``peel_force`` P(u), ``internal_energy``
+    Pi_int(u), ``adhesion_energy`` Pi_adh(u).
 
     Scalars: ``external_work`` Pi_ext^inf, ``max_internal_energy`` Pi_int^max,
     ``contact_energy`` Pi_c^inf = w_adh A_c, ``u_detach`` u_inf, ``max_peel_force`` P_max;
@@ -512,6 +514,6 @@ def simulate(setup):
         external_work=float(rec.external_work),
         max_internal_energy=float(rec.max_internal_energy), contact_energy=float(Pc),
         u_detach=float(rec.u_detach) if ok else float(rec.u[-1] if rec.u else 0.0),
-        max_peel_force=float(P.max()) if P.size else 0.0,
+        max_peel_force=float(rec.max_peel_force),
         status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
         n_newton=rec.n_newton, n_relax=rec.n_relax)

@@ -21,7 +21,7 @@ _FM = {"contract", "arcp"}
 from ..fem.fast import (KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
                         lu_factor, lu_subst)
 from .path import (CHORD_CONTRACTION, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN, RELAX_START,
-                   PathRecord)
+                   PathRecord, path_maxima)
 
 PRESCRIBED = 1
 _THICK_MIN_COS = 1e-3
@@ -376,10 +376,11 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         if have_state and abs(e_adh) < thresh:
             status = DETACHED_FOLD if done else DETACHED_FOLD_MOVING
             u_detach = u_snap
-            landing = n_rec
-            n_rec, n_shot = _record(n_rec, n_shot, u_snap, R[PRESCRIBED], e_int, e_adh, qn,
-                                    out_u, out_P, out_Ei, out_Ea, snap_u, out_snap,
-                                    out_snap_u)
+            if follow:
+                landing = n_rec
+                n_rec, n_shot = _record(n_rec, n_shot, u_snap, R[PRESCRIBED], e_int, e_adh,
+                                        qn, out_u, out_P, out_Ei, out_Ea, snap_u, out_snap,
+                                        out_snap_u)
             break
         if not done:
             status = FAIL_RELAX
@@ -461,9 +462,6 @@ def run_fast(model, options, contact_energy, snapshot_u=()):
         rec.reason = f"no equilibrium found after the fold at u = {rec.u[-1]:.6g}"
     else:
         rec.reason = _REASONS.get(status, "stopped")
-    e = np.asarray(rec.internal_energy)
-    landing = int(counters[5])
-    if landing >= 0:
-        e = np.delete(e, landing)
-    rec.max_internal_energy = float(e.max()) if e.size else 0.0
+    rec.landing = int(counters[5]) if counters[5] >= 0 else None
+    rec.max_internal_energy, rec.max_peel_force = path_maxima(rec)
     return rec

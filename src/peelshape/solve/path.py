@@ -89,6 +89,18 @@ class PathRecord:
     n_relax: int = 0
     external_work: float = 0.0
     max_internal_energy: float = 0.0
+    max_peel_force: float = 0.0
+    landing: int | None = None      # index of the state the final snap landed in
+
+
+def path_maxima(rec):
+    """``(Pi_int^max, P_max)`` over the equilibrium states of a record, excluding the state
+    the final snap lands in (SPEC §2)."""
+    keep = [i for i in range(len(rec.u)) if i != rec.landing]
+    if not keep:
+        return 0.0, 0.0
+    return (float(max(rec.internal_energy[i] for i in keep)),
+            float(max(rec.peel_force[i] for i in keep)))
 
 
 class _Budget(Exception):
@@ -365,8 +377,10 @@ class PeelDriver:
                 rec.reason = ("remaining contact snapped off at a fold" if conv else
                               "remaining contact snapped off at a fold (strip still moving "
                               "when the relaxation budget ran out)")
-                self._landing = len(rec.u)
-                self._record(u_snap, ql, stl)
+                if opt.follow_final_snap:
+                    # the landed state is recorded but enters neither maximum
+                    self._landing = len(rec.u)
+                    self._record(u_snap, ql, stl)
                 break
             if not conv:
                 rec.status = "failed"
@@ -381,11 +395,8 @@ class PeelDriver:
     def _finish(self):
         rec = self.rec
         rec.external_work = self._work
-        landing = self._landing
-        e = np.asarray(rec.internal_energy)
-        if landing is not None:
-            e = np.delete(e, landing)
-        rec.max_internal_energy = float(e.max()) if e.size else 0.0
+        rec.landing = self._landing
+        rec.max_internal_energy, rec.max_peel_force = path_maxima(rec)
         if rec.status == "running":
             rec.status = "failed"
             rec.reason = rec.reason or "stopped"
