@@ -19,9 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
-# Floating-point licences for the compiler: fused multiply-adds and reciprocals only (no
-# "no-NaN" assumptions: the drivers test for non-finite values).
-_FM = {"contract", "arcp"}
+# No floating-point licences for the compiler (fastmath): with fused multiply-adds the
+# rounding depended on how a process specialised a function, and results differed in the
+# last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
+_FM = False
 
 KL = 5
 KV = 10                 # row of the diagonal
@@ -322,14 +323,15 @@ def apply_dirichlet(ab, fixed):
 def ldlt_factor(ab):
     """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band).
 
-    Returns False on a zero or non-finite pivot, for the caller to fall back to
-    :func:`lu_factor`.  The interior columns run loops of constant length KL (unrolled by
+    Only for positive definite matrices, where it is as stable as Cholesky: returns False on
+    the first pivot that is not positive and finite (an indefinite matrix, e.g. past a fold
+    or in the relaxation), for the caller to fall back to the pivoted :func:`lu_factor`.  The interior columns run loops of constant length KL (unrolled by
     the compiler), the last KL columns the general ones.
     """
     n = ab.shape[0]
     for j in range(n):
         dj = ab[j, KV]
-        if dj == 0.0 or not math.isfinite(dj):
+        if not (dj > 0.0 and math.isfinite(dj)):
             return False
         inv = 1.0 / dj
         if j + KL < n:

@@ -9,19 +9,46 @@ tested against (tests/test_fast.py).
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-# Floating-point licences for the compiler: fused multiply-adds and reciprocals only (no
-# "no-NaN" assumptions: the drivers test for non-finite values).
-_FM = {"contract", "arcp"}
+
+def _invalidate_stale_cache():
+    """numba's on-disk cache of this module's functions is checked against this file only,
+    not against the kernels of :mod:`peelshape.fem.fast` compiled into them: drop it when
+    that module changed since the cache was written (a stale driver would run old kernels).
+    """
+    here = Path(__file__)
+    cache = here.parent / "__pycache__"
+    kernels = here.parent.parent / "fem" / "fast.py"
+    try:
+        digest = hashlib.sha256(kernels.read_bytes() + here.read_bytes()).hexdigest()
+        marker = cache / "fast.kernels.sha256"
+        if marker.exists() and marker.read_text() == digest:
+            return
+        for f in cache.glob("fast.*.nb[ic]"):
+            f.unlink()
+        cache.mkdir(exist_ok=True)
+        marker.write_text(digest)
+    except OSError:  # read-only install: numba then cannot cache either
+        pass
+
+
+_invalidate_stale_cache()
+
+# No floating-point licences for the compiler (fastmath): with fused multiply-adds the
+# rounding depended on how a process specialised a function, and results differed in the
+# last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
+_FM = False
 
 from ..fem.fast import (KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
                         lu_factor, lu_subst)
-from .path import (CHORD_CONTRACTION, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN, RELAX_START,
-                   PathRecord, path_maxima)
+from .path import (CHORD_CONTRACTION, FLOW_DECREASE, FLOW_INCREASE, FLOW_START, RELAX_DECREASE,
+                   RELAX_INCREASE, RELAX_MIN, RELAX_START, PathRecord, path_maxima)
 
 PRESCRIBED = 1
 _THICK_MIN_COS = 1e-3
@@ -54,8 +81,8 @@ def _admissible(q, model, law, gap_min):
 
 @njit(cache=True, fastmath=_FM)
 def _factor(ab, fixed, ipiv, abw, symmetric):
-    """Factor the tangent ``ab`` with Dirichlet rows in place: LDL^T when symmetric, pivoted
-    LU when that fails or the matrix is not symmetric.  Returns 1 (LDL^T), 2 (LU) or 0."""
+    """Factor the tangent ``ab`` with Dirichlet rows in place: LDL^T when symmetric and
+    positive definite, pivoted LU otherwise.  Returns 1 (LDL^T), 2 (LU) or 0 (singular)."""
     apply_dirichlet(ab, fixed)
     if symmetric:
         abw[:, :] = ab
@@ -86,15 +113,6 @@ def _guarded(q, dq, out, model, law, gap_min):
             return True
         a *= 0.5
     return False
-
-
-@njit(cache=True, fastmath=_FM)
-def _norm2(R, free):
-    acc = 0.0
-    for i in range(R.shape[0]):
-        if free[i]:
-            acc += R[i] * R[i]
-    return math.sqrt(acc)
 
 
 @njit(cache=True, fastmath=_FM)
@@ -195,6 +213,128 @@ def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
 
 
 @njit(cache=True, fastmath=_FM)
+def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
+                   n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, symmetric=True):
+    # acceptance as path._descends: energy down, or unchanged to round-off with the
+    # residual down
+    """PeelDriver._relax_descent: damped-Newton descent of the total energy from ``qn``
+    (updated in place).  Returns ``(done, have_state, Pi_int, Pi_adh, n_newton, n_relax)``;
+    ``W.R`` holds the residual at the returned ``qn``."""
+    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    ndof = qn.shape[0]
+    if not _admissible(qn, model, law, gap_min):
+        return False, False, 0.0, 0.0, n_newton, n_relax
+    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+    for i in range(ndof):
+        Dg[i] = abs(ab[i, KV])
+        if Dg[i] == 0.0:
+            Dg[i] = 1.0
+    merit = e_int + e_adh
+    c = RELAX_START
+    for _ in range(budget):
+        res = _residual_norm(R, free)
+        if not math.isfinite(res):
+            return False, False, e_int, e_adh, n_newton, n_relax
+        if res < tol or (not follow and abs(e_adh) < thresh):
+            return True, True, e_int, e_adh, n_newton, n_relax
+        n_newton += 1
+        n_relax += 1
+        if n_newton > max_newton:
+            break
+        ab_acc[:, :] = ab
+        R_acc[:] = R
+        for i in range(ndof):
+            rhs[i] = -R[i] if free[i] else 0.0
+            ab[i, KV] += c * Dg[i]
+        accepted = False
+        kind = _factor(ab, fixed, ipiv, abw, symmetric)
+        if kind != 0 and _subst(ab, rhs, ipiv, kind):
+            if _guarded(qn, rhs, trial, model, law, gap_min):
+                et_int, et_adh = assemble(trial, model, law, True, R, ab, K4)
+                m = et_int + et_adh
+                res_t = _residual_norm(R, free)
+                if math.isfinite(res_t) and (m < merit or (
+                        m <= merit + 1e-12 * max(1.0, abs(merit))
+                        and res_t < _residual_norm(R_acc, free))):
+                    accepted = True
+                    qn[:] = trial
+                    e_int, e_adh, merit = et_int, et_adh, m
+                    c = max(c * RELAX_DECREASE, RELAX_MIN)
+        if not accepted:
+            ab[:, :] = ab_acc
+            R[:] = R_acc
+            c *= RELAX_INCREASE
+    return False, True, e_int, e_adh, n_newton, n_relax
+
+
+@njit(cache=True, fastmath=_FM)
+def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget, easy,
+                max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W):
+    """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
+    place), for the non-conservative force modes.  Same returns as :func:`_relax_descent`.
+    ``q_old`` and ``R_acc`` are work arrays."""
+    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    ndof = qn.shape[0]
+    if not _admissible(qn, model, law, gap_min):
+        return False, False, 0.0, 0.0, n_newton, n_relax
+    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+    for i in range(ndof):
+        Dg[i] = abs(ab[i, KV])
+        if Dg[i] == 0.0:
+            Dg[i] = 1.0
+    c = FLOW_START
+    q_old[:] = qn
+    used = 0
+    while used < budget:
+        qn[:] = q_old
+        ok = False
+        itk = 0
+        for itk in range(max_it + 8):
+            e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+            fin = True
+            rmax = 0.0
+            for i in range(ndof):
+                if free[i]:
+                    r = R[i] + c * Dg[i] * (qn[i] - q_old[i])
+                    if not math.isfinite(r):
+                        fin = False
+                    rhs[i] = -r
+                    rmax = max(rmax, abs(r))
+                else:
+                    rhs[i] = 0.0
+            if not fin:
+                break
+            if rmax < tol:
+                ok = True
+                break
+            n_newton += 1
+            n_relax += 1
+            used += 1
+            if n_newton > max_newton:
+                return False, True, e_int, e_adh, n_newton, n_relax
+            for i in range(ndof):
+                ab[i, KV] += c * Dg[i]
+            kind = _factor(ab, fixed, ipiv, abw, False)
+            if kind == 0 or not _subst(ab, rhs, ipiv, kind):
+                break
+            if not _guarded(qn, rhs, trial, model, law, gap_min):
+                break
+            qn[:] = trial
+        if not ok:
+            c *= FLOW_INCREASE
+            qn[:] = q_old
+            e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+            continue
+        q_old[:] = qn
+        if _residual_norm(R, free) < tol or (not follow and abs(e_adh) < thresh):
+            return True, True, e_int, e_adh, n_newton, n_relax
+        if itk <= easy:
+            c *= FLOW_DECREASE
+    qn[:] = q_old
+    return False, True, e_int, e_adh, n_newton, n_relax
+
+
+@njit(cache=True, fastmath=_FM)
 def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
           out_u, out_P, out_Ei, out_Ea, out_snap, out_snap_u, counters, floats):
     """Run the peel (PeelDriver._run, compiled).  Returns the status code; records go to
@@ -220,6 +360,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     q = q_ref.copy()
     qn = np.empty(ndof)
     Dg = np.empty(ndof)
+    q_old = np.empty(ndof)
     hist_q = np.empty((3, ndof))
     hist_u = np.empty(3)
     ab_acc = np.empty((ndof, NROWS))
@@ -238,7 +379,6 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     work = 0.0
     u_detach = np.nan
     thresh = detach * contact_energy
-    potential = symmetric
 
     ok, it, e_int, e_adh, n_newton = _newton(q, model, law, fixed, free, tol, max_it,
                                              gap_min, symmetric, n_newton, max_newton, W)
@@ -325,51 +465,14 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         u_snap = u + du_min
         qn[:] = q
         qn[PRESCRIBED] = q_ref[PRESCRIBED] + u_snap
-        done = False
-        have_state = False
-        if _admissible(qn, model, law, gap_min):
-            have_state = True
-            e_int, e_adh = assemble(qn, model, law, True, R, ab, W[7])
-            for i in range(ndof):
-                Dg[i] = abs(ab[i, KV])
-                if Dg[i] == 0.0:
-                    Dg[i] = 1.0
-            merit = e_int + e_adh if potential else _norm2(R, free)
-            c = RELAX_START
-            for _ in range(relax_budget):
-                if not math.isfinite(_residual_norm(R, free)):
-                    have_state = False
-                    break
-                if _residual_norm(R, free) < tol:
-                    done = True
-                    break
-                if not follow and abs(e_adh) < thresh:
-                    done = True
-                    break
-                n_newton += 1
-                n_relax += 1
-                if n_newton > max_newton:
-                    break
-                ab_acc[:, :] = ab
-                R_acc[:] = R
-                for i in range(ndof):
-                    rhs[i] = -R[i] if free[i] else 0.0
-                    ab[i, KV] += c * Dg[i]
-                accepted = False
-                kind = _factor(ab, fixed, W[4], W[5], symmetric)
-                if kind != 0 and _subst(ab, rhs, W[4], kind):
-                    if _guarded(qn, rhs, trial, model, law, gap_min):
-                        et_int, et_adh = assemble(trial, model, law, True, R, ab, W[7])
-                        m = et_int + et_adh if potential else _norm2(R, free)
-                        if math.isfinite(_residual_norm(R, free)) and m < merit:
-                            accepted = True
-                            qn[:] = trial
-                            e_int, e_adh, merit = et_int, et_adh, m
-                            c = max(c * RELAX_DECREASE, RELAX_MIN)
-                if not accepted:
-                    ab[:, :] = ab_acc
-                    R[:] = R_acc
-                    c *= RELAX_INCREASE
+        if symmetric:
+            done, have_state, e_int, e_adh, n_newton, n_relax = _relax_descent(
+                qn, model, law, fixed, free, tol, gap_min, thresh, follow, relax_budget,
+                n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W)
+        else:
+            done, have_state, e_int, e_adh, n_newton, n_relax = _relax_flow(
+                qn, model, law, fixed, free, tol, gap_min, thresh, follow, relax_budget,
+                easy, max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W)
         if n_newton > max_newton:
             status = FAIL_NEWTON
             break

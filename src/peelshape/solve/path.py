@@ -31,6 +31,8 @@ PRESCRIBED = 1
 
 # Damping schedule of the relaxation at folds (dimensionless c, see PeelDriver._relax).
 RELAX_START, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN = 1e-2, 0.3, 4.0, 1e-14
+# ... and of the pseudo-transient flow used for the non-conservative force modes.
+FLOW_START, FLOW_DECREASE, FLOW_INCREASE = 1e-2, 0.5, 4.0
 
 # Sections of the thick law must keep cos(theta) above this at adhesion points: the law
 # diverges at 90 degrees (SPEC §8, "a trap").
@@ -101,6 +103,16 @@ def path_maxima(rec):
         return 0.0, 0.0
     return (float(max(rec.internal_energy[i] for i in keep)),
             float(max(rec.peel_force[i] for i in keep)))
+
+
+def _descends(energy, energy_old, residual, residual_old):
+    """Acceptance of a relaxation step: the energy decreases -- or, near rest, where energy
+    changes (~ |R|^2 / K) fall below its round-off, it stays within round-off while the
+    residual decreases."""
+    if energy < energy_old:
+        return True
+    return (energy <= energy_old + 1e-12 * max(1.0, abs(energy_old))
+            and residual < residual_old)
 
 
 class _Budget(Exception):
@@ -248,21 +260,66 @@ class PeelDriver:
         qp[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_new
         return qp if self._admissible(qp) else self._guarded(q_last, qp - q_last)
 
-    def _merit(self, state):
-        """What the relaxation decreases: the total energy for ``potential`` (the forces
-        derive from it), the residual's 2-norm for the non-conservative modes."""
-        e_int, e_adh, R, _ = state
-        if self.model.contact_forces == "potential":
-            return e_int + e_adh
-        return float(np.linalg.norm(R[self.free]))
-
     def _relax(self, q, u_target):
-        """Where the strip lands after a fold: a damped-Newton (Levenberg-Marquardt) descent
-        at fixed ``u``.
+        """Where the strip lands after a fold, at fixed ``u``: :meth:`_relax_descent` for the
+        conservative ``potential`` forces, :meth:`_relax_flow` for the others."""
+        if self.model.contact_forces == "potential":
+            return self._relax_descent(q, u_target)
+        return self._relax_flow(q, u_target)
+
+    def _relax_flow(self, q, u_target):
+        """Backward-Euler steps of the gradient flow ``D dq/dt = -R(q)``.
+
+        Each pseudo step solves ``R(q) + c D (q - q_old) = 0`` by Newton; ``c`` halves after
+        an easy pseudo step and grows fourfold after a failed one.  Needs no merit function,
+        so it serves the non-conservative force modes (slower than the descent).
+        Returns ``(done, q, state)`` like :meth:`_relax_descent`.
+        """
+        q = q.copy()
+        q[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_target
+        if not self._admissible(q):
+            return False, q, None
+        state = self.model.evaluate(q)
+        D = np.abs(state[3][BANDWIDTH]).copy()
+        D[D == 0] = 1.0
+        c, tol = FLOW_START, self.opt.tolerance
+        q_old, used = q, 0
+        while used < self.opt.relax_iterations:
+            qk, ok = q_old.copy(), False
+            for it in range(self.opt.max_iterations + 8):
+                e_int, e_adh, R, ab = state = self.model.evaluate(qk)
+                if not np.all(np.isfinite(R)):
+                    break
+                r = R + c * D * (qk - q_old)
+                if np.abs(r[self.free]).max() < tol:
+                    ok = True
+                    break
+                self._count()
+                self.rec.n_relax += 1
+                used += 1
+                qk = self._guarded(qk, self._correction(self._factor(ab, shift=c * D), r))
+                if qk is None:
+                    break
+            if not ok:
+                c *= FLOW_INCREASE
+                state = self.model.evaluate(q_old)
+                continue
+            q_old = qk
+            if np.abs(R[self.free]).max() < tol:
+                return True, qk, state
+            if not self.opt.follow_final_snap and self._detached(e_adh):
+                return True, qk, state
+            if it <= self.opt.easy_iterations:
+                c *= FLOW_DECREASE
+        return False, q_old, state
+
+    def _relax_descent(self, q, u_target):
+        """A damped-Newton (Levenberg-Marquardt) descent of the total energy.
 
         Steps solve ``(K + c D) dq = -R`` (``D`` the diagonal of the tangent at the start,
         which makes ``c`` dimensionless) and are taken when they decrease the merit
-        (:meth:`_merit`); then ``c`` shrinks, else it grows and the step is retried.  Far
+        ``Pi_int + Pi_adh`` (:func:`_descends`); then ``c`` shrinks, else it grows and the
+        step is retried.  Far
         from rest this is a short gradient step, near rest Newton.  It ends at an
         equilibrium ``R(q) = 0`` -- or, unless ``follow_final_snap``, as soon as the
         adhesion left falls below the detachment fraction (SPEC §2: then the strip has
@@ -277,7 +334,7 @@ class PeelDriver:
         state = self.model.evaluate(q)
         D = np.abs(state[3][BANDWIDTH]).copy()
         D[D == 0] = 1.0
-        merit = self._merit(state)
+        merit = state[0] + state[1]
         c, tol = RELAX_START, self.opt.tolerance
         for _ in range(self.opt.relax_iterations):
             e_int, e_adh, R, ab = state
@@ -294,8 +351,10 @@ class PeelDriver:
                                                       R.copy()))
             if trial is not None:
                 st = self.model.evaluate(trial)
-                m = self._merit(st)
-                if np.all(np.isfinite(st[2])) and m < merit:
+                m = st[0] + st[1]
+                if np.all(np.isfinite(st[2])) and _descends(
+                        m, merit, np.abs(st[2][self.free]).max(),
+                        np.abs(R[self.free]).max()):
                     q, state, merit = trial, st, m
                     c = max(c * RELAX_DECREASE, RELAX_MIN)
                     continue
