@@ -23,6 +23,8 @@ from numba import njit
 # rounding depended on how a process specialised a function, and results differed in the
 # last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
 _FM = False
+# error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
+# treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
 KL = 5
 KV = 10                 # row of the diagonal
@@ -61,7 +63,7 @@ def law_parameters(model):
             float(model.cutoff[0]), float(model.cutoff[1]))
 
 
-@njit(cache=True, inline="always", fastmath=_FM)
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
 def _edge(r, c9, c3):
     """p, p', gamma at gap r."""
     inv = 1.0 / r
@@ -76,7 +78,7 @@ def _edge(r, c9, c3):
     return p, dp, g
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _p_derivative(r, c9, c3, k):
     """k-th derivative of p at r."""
     a9, a3 = c9, c3
@@ -89,7 +91,7 @@ def _p_derivative(r, c9, c3, k):
     return a9 * r ** (-n9) + a3 * r ** (-n3)
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def line_potential(y, c, s, H, W, c9, c3, law):
     """phi and its (y, theta) derivatives at one point (cf. physics.adhesion)."""
     if law == THICK:
@@ -137,7 +139,7 @@ def line_potential(y, c, s, H, W, c9, c3, law):
             WH * (ghh * hp * hp - gh * H * c))
 
 
-@njit(cache=True, inline="always", fastmath=_FM)
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
 def _scatter4(ab, K4, i0):
     """Add the (y, theta) block of both nodes of the element starting at dof i0."""
     for a in range(4):
@@ -147,7 +149,7 @@ def _scatter4(ab, K4, i0):
             ab[cb, KV + ra - cb] += K4[a, b]
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def assemble(q, model, law, with_tangent, R, ab, K4):
     """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
 
@@ -307,7 +309,7 @@ def assemble(q, model, law, with_tangent, R, ab, K4):
     return e_int, e_adh
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def apply_dirichlet(ab, fixed):
     """Identity rows and columns for the ``fixed`` dofs (in place)."""
     n = ab.shape[0]
@@ -319,7 +321,7 @@ def apply_dirichlet(ab, fixed):
         ab[j, KV] = 1.0
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def ldlt_factor(ab):
     """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band).
 
@@ -353,7 +355,7 @@ def ldlt_factor(ab):
     return True
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def ldlt_subst(ab, b):
     """Solve with the factors of :func:`ldlt_factor`; ``b`` overwritten.
 
@@ -379,7 +381,7 @@ def ldlt_subst(ab, b):
     return math.isfinite(b[0]) and math.isfinite(b[n - 1])
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def lu_factor(ab, ipiv):
     """LU with partial pivoting of a general band matrix in place (LAPACK gbtf2).
 
@@ -420,7 +422,7 @@ def lu_factor(ab, ipiv):
     return True
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def lu_subst(ab, b, ipiv):
     """Solve with the factors of :func:`lu_factor` (LAPACK gbtrs); ``b`` overwritten."""
     n = ab.shape[0]

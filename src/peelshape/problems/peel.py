@@ -184,6 +184,10 @@ def peel_design(job):
         result = simulate(peel_setup(*job))
     except ValueError:  # the geometry cannot be represented (e.g. |H'| >= 2)
         return _not_detached()
+    except (ArithmeticError, np.linalg.LinAlgError):
+        # simulate() reports physical failures as a status; an arithmetic error escaping it
+        # is a defect, but it must not stop an optimisation: the design counts as failed
+        return _not_detached()
     energies = (result.external_work, result.max_internal_energy, result.contact_energy)
     if result.status != "detached" or not all(math.isfinite(e) and e > 0 for e in energies):
         return _not_detached(result.u_detach, result.max_peel_force, result.n_newton)

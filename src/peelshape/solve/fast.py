@@ -44,6 +44,8 @@ _invalidate_stale_cache()
 # rounding depended on how a process specialised a function, and results differed in the
 # last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
 _FM = False
+# error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
+# treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
 from ..fem.fast import (KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
                         lu_factor, lu_subst)
@@ -58,7 +60,7 @@ RUNNING, DETACHED_FOLD, DETACHED_FOLD_MOVING, DETACHED_GRADUAL = 0, 1, 2, 3
 FAIL_START, FAIL_UMAX, FAIL_STEPS, FAIL_NEWTON, FAIL_RELAX = 4, 5, 6, 7, 8
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _admissible(q, model, law, gap_min):
     """Gap guard of PeelDriver._admissible.  A non-finite q passes here and fails at the
     residual check that follows every use."""
@@ -79,7 +81,7 @@ def _admissible(q, model, law, gap_min):
     return True
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _factor(ab, fixed, ipiv, abw, symmetric):
     """Factor the tangent ``ab`` with Dirichlet rows in place: LDL^T when symmetric and
     positive definite, pivoted LU otherwise.  Returns 1 (LDL^T), 2 (LU) or 0 (singular)."""
@@ -92,7 +94,7 @@ def _factor(ab, fixed, ipiv, abw, symmetric):
     return 2 if lu_factor(ab, ipiv) else 0
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _subst(ab, b, ipiv, kind):
     """Solve with the factors of :func:`_factor` (``b`` overwritten)."""
     if kind == 1:
@@ -102,7 +104,7 @@ def _subst(ab, b, ipiv, kind):
     return False
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _guarded(q, dq, out, model, law, gap_min):
     """``out = q + a dq`` with the largest ``a = 2^-k`` (k <= 10) that is admissible."""
     a = 1.0
@@ -115,7 +117,7 @@ def _guarded(q, dq, out, model, law, gap_min):
     return False
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _residual_norm(R, free):
     res = 0.0
     for i in range(R.shape[0]):
@@ -128,7 +130,7 @@ def _residual_norm(R, free):
     return res
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, snap_u,
             out_snap, out_snap_u):
     """Append an equilibrium state (and the snapshots it reaches)."""
@@ -143,7 +145,7 @@ def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, 
     return n_rec + 1, n_shot
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newton,
             max_newton, W):
     """Newton at fixed prescribed dofs from ``q`` (updated in place), as PeelDriver._newton:
@@ -191,7 +193,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
     return False, it, e_int, e_adh, n_newton
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
     """``out = q + du v`` guarded, ``v`` the response to a unit lift through the tangent."""
     R, ab, rhs, trial, ipiv, abw, bw, K4 = W
@@ -212,7 +214,7 @@ def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
     return _guarded(q, rhs, out, model, law, gap_min)
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
                    n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, symmetric=True):
     # acceptance as path._descends: energy down, or unchanged to round-off with the
@@ -267,7 +269,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
     return False, True, e_int, e_adh, n_newton, n_relax
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget, easy,
                 max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W):
     """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
@@ -334,7 +336,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     return False, True, e_int, e_adh, n_newton, n_relax
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
           out_u, out_P, out_Ei, out_Ea, out_snap, out_snap_u, counters, floats):
     """Run the peel (PeelDriver._run, compiled).  Returns the status code; records go to

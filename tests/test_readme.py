@@ -1,0 +1,40 @@
+"""The README's code blocks run and print what the README says."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _blocks():
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_has_its_two_setup_commands():
+    text = README.read_text()
+    first = text.split("\n## ")[1]           # the first section after the title
+    commands = [line.strip() for line in first.splitlines() if line.startswith("    pip ")]
+    assert commands == [
+        "pip install -e . && peelshape run studies/default.yaml --out runs/default --workers 2",
+        'pip install -e ".[test]" && python -m pytest -q',
+    ]
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert 'pip install -q -e ".[test]" && python -m pytest -q' in ci
+
+
+def test_single_peel_block(capsys):
+    block = [b for b in _blocks() if "simulate(" in b][0]
+    exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out.split()
+    comment = re.search(r"# (detached [\d. ]+)", block).group(1).split()
+    assert out[0] == comment[0] == "detached"
+    for got, quoted in zip(out[1:], comment[1:]):
+        assert float(got) == pytest.approx(float(quoted), abs=0.006)
+
+
+@pytest.mark.slow
+def test_five_line_optimisation_block():
+    block = [b for b in _blocks() if "minimize(" in b][0]
+    exec(compile(block, "README.md", "exec"), {})
