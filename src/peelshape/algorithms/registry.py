@@ -11,8 +11,9 @@ paper_ga    :class:`~peelshape.algorithms.PaperGA` (SPEC §5): its operators kee
 ga          pymoo GA, SBX + PM, :class:`~peelshape.operators.DesignRepair` on every offspring
 de          pymoo DE (DE/rand/1/bin, CR 0.3, F 0.5), DesignRepair on every trial vector
 pso         pymoo PSO, :class:`~peelshape.operators.DesignRepair` on every new position
-cmaes       pymoo CMAES; it accepts no repair operator, so the problem must repair (the peel
-            problems' ``repair=True``: the design actually evaluated is ``out["X_eval"]``)
+cmaes       :class:`~peelshape.algorithms.cmaes.CMAES` (``cma`` by ask / tell, resumable); the
+            problem must repair (the peel problems' ``repair=True``: the design actually
+            evaluated is ``out["X_eval"]``, and that is what the strategy is told)
 nsga2       pymoo NSGA2 with the paper's operators (A.1, A.2, A.3)
 nsga3       pymoo NSGA3, Das-Dennis reference directions, the paper's operators
 =========== ====================================================================================
@@ -38,7 +39,6 @@ import numbers
 
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.moo.nsga3 import NSGA3
-from pymoo.algorithms.soo.nonconvex.cmaes import CMAES
 from pymoo.algorithms.soo.nonconvex.de import DE
 from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.algorithms.soo.nonconvex.pso import PSO
@@ -47,6 +47,7 @@ from pymoo.operators.mutation.pm import PM
 from pymoo.termination.max_gen import MaximumGenerationTermination
 from pymoo.util.ref_dirs import get_reference_directions
 
+from peelshape.algorithms.cmaes import CMAES
 from peelshape.algorithms.paper_ga import PaperGA
 from peelshape.operators import (
     DEFAULT_FILTER_HALF_WIDTH,
@@ -89,18 +90,17 @@ def _pso(problem, o):
 
 
 def _cmaes(problem, o):
+    # x0: the best of n_x0 A.1 designs drawn with pymoo's random_state; the repair-mode check
+    # is in CMAES._setup
     if getattr(problem, "design_space", None) is not None and not getattr(problem, "repair",
                                                                            False):
         raise ValueError(
             "cmaes accepts no repair operator and its raw samples break the curvature "
             "constraints: build the problem with repair=True (e.g. WeightedPeelProblem(..., "
             "repair=True)); the evaluated designs are then recorded in out['X_eval']")
-    # x0: the best of n_x0 A.1 designs drawn with pymoo's random_state (LocalSearch evaluates
-    # the sampling's designs and keeps the best)
-    algorithm = CMAES(x0=_sampling(o), sigma=o["sigma"], pop_size=o["pop_size"],
-                      restarts=o["restarts"])
-    algorithm.n_sample_points = o["n_x0"]
-    return algorithm
+    return CMAES(sigma=o["sigma"], pop_size=o["pop_size"], restarts=o["restarts"],
+                 n_x0=o["n_x0"], filter_half_width=o["filter_half_width"],
+                 max_tries=o["max_tries"])
 
 
 def _paper_operators(o):
@@ -177,9 +177,9 @@ def make_algorithm(name, problem, options=None):
 
     Notes
     -----
-    pymoo's CMAES keeps the state of the cma library in a generator that is dropped when the
-    algorithm is pickled (``CMAES.__getstate__``): a checkpointed CMAES run cannot be resumed,
-    it restarts. The cma library also reseeds numpy's global random generator from the seed.
+    ``cmaes`` is peelshape's own :class:`~peelshape.algorithms.cmaes.CMAES`, not pymoo's (whose
+    pickle drops the ``cma`` state and which draws from numpy's global generator): its whole
+    state pickles with the algorithm, so checkpointed runs resume exactly.
     """
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; allowed: {sorted(ALGORITHMS)}")

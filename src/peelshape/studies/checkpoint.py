@@ -1,0 +1,75 @@
+"""Checkpoints of a running optimisation: one dill file, replaced atomically every generation.
+
+The file holds the whole pymoo algorithm (its problem without the runner, its population, its
+``random_state`` and, for :class:`~peelshape.algorithms.cmaes.CMAES`, the ``cma`` strategy with
+its sampler) and the run's own log, between two ``algorithm.next()`` calls. It is written to a
+temporary file in the same folder, flushed and fsynced, then moved over the old one with
+:func:`os.replace`: a process killed at any moment (even SIGKILL inside the write) leaves
+either the previous or the new checkpoint, never a torn one.
+
+A checkpoint is a cache of the run, not a result: it is deleted when the run has finished.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import dill
+
+__all__ = ["CHECKPOINT_NAME", "FORMAT", "write_atomic", "write_text_atomic", "save_checkpoint",
+           "load_checkpoint"]
+
+#: File name of the checkpoint inside a run folder.
+CHECKPOINT_NAME = "checkpoint.pkl"
+
+#: Format version stored in every checkpoint (a change makes old checkpoints unreadable).
+FORMAT = 1
+
+
+def write_atomic(path, data):
+    """Write ``data`` (bytes) to ``path`` atomically (temporary file + ``os.replace``)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_text_atomic(path, text):
+    """:func:`write_atomic` for text (UTF-8)."""
+    write_atomic(path, text.encode("utf-8"))
+
+
+def save_checkpoint(path, state):
+    """Pickle ``state`` (a dict) with dill and write it atomically to ``path``."""
+    write_atomic(path, dill.dumps({"format": FORMAT, **state}, protocol=dill.HIGHEST_PROTOCOL))
+
+
+def load_checkpoint(path):
+    """Read a checkpoint written by :func:`save_checkpoint`.
+
+    Raises
+    ------
+    ValueError
+        If the file is not a readable checkpoint of this format.
+    """
+    try:
+        with open(path, "rb") as f:
+            state = dill.load(f)
+    except Exception as exc:  # noqa: BLE001 - any unpickling problem means: unusable
+        raise ValueError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") \
+            from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise ValueError(f"{path}: checkpoint of another format (expected format {FORMAT})")
+    return state

@@ -1,0 +1,419 @@
+"""Markdown reports of study results, each value next to the paper's (SPEC §6, §7).
+
+The paper's numbers live in one table, :data:`PAPER_RESULTS` (from SPEC §6, which quotes
+Mergel, Sauer & Saxena 2014, Sect. 4), and :data:`PAPER_BENCHMARK` (SPEC §7, the paper's
+Table 2). A run is matched to a paper row by its parameters (:func:`paper_row`). Every report
+states its units: energies are normalised by the reference strip (dimensionless), lengths in
+L0 = 1 nm, energies in E L0^3, forces in E L0^2 (E = 2 GPa).
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["PAPER_RESULTS", "PAPER_BENCHMARK", "PAPER_BENCHMARK_TOP5", "PAPER_NOTES",
+           "UNITS_LINE", "paper_row", "run_report", "family_report", "pareto_report",
+           "comparison_report", "check_report", "benchmark_report", "fmt"]
+
+UNITS_LINE = ("Units: barred energies are normalised by the reference strip (H = 25, W = 150, "
+              "L_c = 0.5 L) and dimensionless, as are Psi and V/V_max; lengths in L0 = 1 nm, "
+              "energies in E·L0³, forces in E·L0², E = 2 GPa (SPEC §1).")
+
+#: The paper's results (SPEC §6): key (c_p, c_c, V_max / 6e5, L_c / L, n_el_opt) ->
+#: (section, V/V_max, bar Pi_ext, bar Pi_int, bar Pi_c, Psi, Psi given by the paper?).
+#: Where the paper tables only the energies (Sect. 4.3), Psi is derived from them with eq. (12)
+#: and marked as derived. None: not reported.
+PAPER_RESULTS = {
+    # 4.2 (and the (1, 1) row of 4.3, the middle rows of 4.4 and 4.5)
+    (1.0, 1.0, 1.0, 0.5, 50): ("4.2", 1.000, 1.569, 0.746, 1.772, 1.948, True),
+    # 4.2.2
+    (1.0, 1.0, 1.0, 0.5, 100): ("4.2.2", None, None, None, None, 1.946, True),
+    # 4.3 weights
+    (0.1, 0.1, 1.0, 0.5, 50): ("4.3", 0.999, 0.623, 0.244, 0.722, None, False),
+    (0.1, 1.0, 1.0, 0.5, 50): ("4.3", 1.000, 1.346, 0.585, 1.528, None, False),
+    (0.1, 10.0, 1.0, 0.5, 50): ("4.3", 0.991, 1.777, 1.081, 1.921, None, False),
+    (1.0, 0.1, 1.0, 0.5, 50): ("4.3", 0.999, 1.297, 0.586, 1.462, None, False),
+    (1.0, 10.0, 1.0, 0.5, 50): ("4.3", 0.879, 1.814, 1.113, 1.942, None, False),
+    (10.0, 0.1, 1.0, 0.5, 50): ("4.3", 0.804, 1.900, 1.250, 1.954, None, False),
+    (10.0, 1.0, 1.0, 0.5, 50): ("4.3", 0.893, 1.980, 1.474, 1.954, None, False),
+    (10.0, 10.0, 1.0, 0.5, 50): ("4.3", 0.975, 2.066, 1.734, 1.960, None, False),
+    # 4.4 volume
+    (1.0, 1.0, 2.0 / 3.0, 0.5, 50): ("4.4", 0.818, 1.620, 0.924, 1.771, 2.106, True),
+    (1.0, 1.0, 1.5, 0.5, 50): ("4.4", 0.999, 1.498, 0.584, 1.735, 1.828, True),
+    # 4.5 contact length
+    (1.0, 1.0, 1.0, 0.25, 50): ("4.5", 1.000, 0.955, 0.771, 0.939, 2.884, True),
+    (1.0, 1.0, 1.0, 0.75, 50): ("4.5", 0.999, 1.941, 0.609, 2.216, 1.575, True),
+}
+
+#: Further statements of the paper on 4.2 (SPEC §6).
+PAPER_NOTES = {
+    "benchmark_psi": 2.604,           # the best benchmark shape (H^(V), W^(I))
+    "u_inf_ratio": 2.0,               # "detaches at nearly twice the u_inf of (H^(V), W^(I))"
+    "tip_x_ratio": 0.994,             # X(L) = 0.994 L
+    "shape": ("thin at its attached tip and widest near the start of the adhesive part, like a "
+              "gecko spatula"),
+    "shape_4_5": ("the adhesive part tends to H_min; the non-adhesive part is thick and narrow; "
+                  "the width peaks near the start of the adhesive part"),
+    "check_share": 0.95,              # eq. (22): ~95 % of seeds below 1e-6 by generation 10
+}
+
+#: The paper's Table 2 rows quoted in SPEC §7: (H, W) -> (Psi, bar Pi_ext, bar Pi_int, bar Pi_c).
+PAPER_BENCHMARK = {
+    ("V", "I"): (2.604, 1.141, 0.902, 1.212),
+    ("III", "III"): (3.000, 1.000, 1.000, 1.000),
+    ("V", "V"): (3.081, 0.697, 0.377, 0.788),
+    ("I", "V"): (3.502, 0.815, 1.006, 0.788),
+    ("I", "I"): (3.992, 1.682, 2.573, 1.212),
+}
+
+#: The paper's five best benchmark shapes, in order (SPEC §7).
+PAPER_BENCHMARK_TOP5 = [("V", "I"), ("IV", "I"), ("V", "II"), ("IV", "II"), ("V", "III")]
+
+_V_MAX_PAPER = 6e5
+
+
+def _close(a, b, rel=1e-6):
+    return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=1e-12)
+
+
+def paper_row(parameters):
+    """The paper's result for a run's ``parameters`` (summary.json form), or None.
+
+    Matched on c_p, c_c, V_max / 6e5, L_c / L and n_el_opt; if no row has this n_el_opt, the
+    row with n_el_opt = 50 is returned with ``exact_mesh = False``.
+
+    Returns
+    -------
+    dict or None
+        ``section``, ``volume_ratio``, ``ext_norm``, ``int_norm``, ``c_norm``, ``best_psi``,
+        ``psi_derived`` (True when Psi is computed from the paper's energies), ``exact_mesh``.
+    """
+    p = parameters
+    key = (p["c_p"], p["c_c"], p["V_max"] / _V_MAX_PAPER, p["contact_length"] / p["length"])
+    hits = [(k, v) for k, v in PAPER_RESULTS.items()
+            if all(_close(a, b) for a, b in zip(k[:4], key))]
+    if not hits:
+        return None
+    exact = [(k, v) for k, v in hits if k[4] == p["n_el_opt"]]
+    k, v = (exact or [h for h in hits if h[0][4] == 50] or hits)[0]
+    section, vr, e, i, c, psi, given = v
+    derived = False
+    if psi is None and None not in (e, i, c):
+        psi = p["c_p"] / e + i + p["c_c"] / c
+        derived = True
+    return {"section": section, "volume_ratio": vr, "ext_norm": e, "int_norm": i, "c_norm": c,
+            "best_psi": psi, "psi_derived": derived, "exact_mesh": bool(exact)}
+
+
+def fmt(v, digits=4):
+    """A number for a table (``-`` for None / NaN)."""
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def _diff(ours, paper):
+    if ours is None or paper is None:
+        return "-", "-"
+    d = ours - paper
+    return f"{d:+.4f}", f"{100.0 * d / paper:+.2f} %" if paper else "-"
+
+
+def _setting_note(summary):
+    p = summary["parameters"]
+    notes = []
+    if summary.get("quick"):
+        notes.append("**quick mode** (`--quick`): coarse mesh, few generations, small "
+                     "population: not comparable with the paper")
+    if p["n_el_opt"] not in (50, 100):
+        notes.append(f"n_el_opt = {p['n_el_opt']} (paper: 50)")
+    gens = summary.get("generations")
+    if gens is not None and gens not in (400, 1600):
+        notes.append(f"{gens} generations (paper: 400, 4.2.2: 1600)")
+    return notes
+
+
+def _machine_lines(summary):
+    return [f"- wall time: {summary['wall_s']:.1f} s, {summary['n_evaluations']} evaluations, "
+            f"workers: {summary.get('workers', 1)}, resumed segments: "
+            f"{summary.get('segments', 1)}",
+            f"- machine: {summary['machine']}"]
+
+
+_QUANTITIES = [("volume_ratio", "V / V_max"), ("ext_norm", "bar Pi_ext^inf"),
+               ("int_norm", "bar Pi_int^max"), ("c_norm", "bar Pi_c^inf"), ("best_psi", "Psi")]
+
+
+def run_report(summary):
+    """Report of one optimisation run (``summary.json`` content) against the paper."""
+    p = summary["parameters"]
+    lines = [f"# {summary['study']}: {summary['algorithm']['name']}, seed "
+             f"{summary['algorithm']['seed']}", ""]
+    if summary.get("description"):
+        lines += [summary["description"].strip(), ""]
+    lines += [UNITS_LINE, ""]
+    lines += ["## Settings", "",
+              f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}, V_max = {p['V_max']:g}, "
+              f"L_c = {p['contact_length']:g} (L = {p['length']:g}), n_el_opt = {p['n_el_opt']}, "
+              f"n_el_h = {p['n_el_h']}, du_max = {p['du_max']:g}, backend {p['backend']}; "
+              f"{summary.get('generations')} generations; algorithm options "
+              f"`{summary['algorithm']['options']}`.", ""]
+    lines += _machine_lines(summary) + [""]
+    notes = _setting_note(summary)
+    row = paper_row(p)
+    lines += ["## Result against the paper (SPEC §6)", ""]
+    if row is None:
+        lines += ["No paper value for these parameters.", ""]
+    else:
+        lines += [f"Paper: Sect. {row['section']}"
+                  + ("" if row["exact_mesh"] else " (paper row for n_el_opt = 50)")
+                  + ("; Psi derived from the paper's energies with eq. (12)"
+                     if row["psi_derived"] else "") + ".", ""]
+    lines += ["| quantity | this run | paper | difference | relative |", "|---|---|---|---|---|"]
+    for key, label in _QUANTITIES:
+        ours = summary.get(key)
+        paper = row.get(key) if row else None
+        d, r = _diff(ours, paper)
+        lines.append(f"| {label} | {fmt(ours)} | {fmt(paper, 3)} | {d} | {r} |")
+    bench = summary.get("benchmark")
+    if bench:
+        h, w = bench["shape"]
+        paper_b = PAPER_BENCHMARK.get((h, w), (None,))[0]
+        d, r = _diff(bench["psi"], paper_b)
+        lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} | {fmt(paper_b, 3)} | "
+                     f"{d} | {r} |")
+        lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | {fmt(bench['u_inf_ratio'], 3)} | "
+                     f"≈ 2 (\"nearly twice\") | | |")
+    lines.append(f"| X(L) / L of the reference configuration | {fmt(summary.get('tip_x_ratio'))}"
+                 f" | {PAPER_NOTES['tip_x_ratio'] if row and row['section'] == '4.2' else '-'}"
+                 " | | |")
+    lines.append("")
+    if notes:
+        lines += ["Notes: " + "; ".join(notes) + ".", ""]
+    lines += ["## Checks", ""]
+    if summary.get("initial_best_psi") is not None:
+        lines.append(f"- best Psi of the initial population {summary['initial_best_psi']:.4f} "
+                     f"-> {summary['best_psi']:.4f} after {summary.get('generations')} "
+                     f"generations (found in generation "
+                     f"{summary.get('best_found_in_generation')})")
+    lines += [
+              f"- u_inf = {fmt(summary['u_inf'], 3)} L0, P_max = {fmt(summary.get('P_max'), 3)} "
+              f"E·L0², Pi_ext = {fmt(summary.get('Pi_ext'), 3)}, Pi_int^max = "
+              f"{fmt(summary.get('Pi_int_max'), 3)}, Pi_c = {fmt(summary.get('Pi_c'), 3)} E·L0³",
+              f"- re-peel of the best design: Psi = {fmt(summary['repeel']['psi'], 6)} "
+              f"(relative difference to the run's value {summary['repeel']['rel_diff']:.1e})"]
+    ref = summary.get("refined")
+    if ref:
+        lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, du_max = {ref['du_max']:g}): "
+                     f"Psi = {fmt(ref['psi'], 6)}, relative difference "
+                     f"{100 * ref['rel_diff']:+.3f} % (issue 4 asks for < 0.5 %)")
+    if row and row["section"] in ("4.2", "4.5"):
+        lines.append(f"- paper's description of the shape: {PAPER_NOTES['shape']}"
+                     if row["section"] == "4.2" else
+                     f"- paper's description of the shapes: {PAPER_NOTES['shape_4_5']}")
+        lines.append(f"- this run: {summary.get('shape_description', '-')}")
+    lines += ["", "Files: `summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, "
+              "`log.csv`, `population.npz`, `config.yaml`, plots `*.png`.", ""]
+    return "\n".join(lines)
+
+
+def family_report(study, members):
+    """Report of a family: one table row per member against the paper.
+
+    Parameters
+    ----------
+    study : dict
+        ``name``, ``description``, ``wall_s``, ``machine``, ``quick``.
+    members : list of (name, summary dict)
+    """
+    lines = [f"# {study['name']}: a family of {len(members)} runs", ""]
+    if study.get("description"):
+        lines += [study["description"].strip(), ""]
+    lines += [UNITS_LINE, "",
+              f"- wall time {study['wall_s']:.1f} s in total; machine: {study['machine']}", ""]
+    if study.get("quick"):
+        lines += ["**quick mode** (`--quick`): not comparable with the paper.", ""]
+    lines += ["Each cell: this run / paper (relative difference). Paper: SPEC §6.", "",
+              "| member | c_p | c_c | V_max | L_c / L | V / V_max | bar Pi_ext | bar Pi_int | "
+              "bar Pi_c | Psi | evaluations | wall s |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, s in members:
+        p = s["parameters"]
+        row = paper_row(p)
+        cells = []
+        for key, _ in _QUANTITIES:
+            ours = s.get(key)
+            paper = row.get(key) if row else None
+            if paper is None:
+                cells.append(fmt(ours))
+            else:
+                mark = "*" if key == "best_psi" and row["psi_derived"] else ""
+                cells.append(f"{fmt(ours)} / {fmt(paper, 3)}{mark} "
+                             f"({100 * (ours - paper) / paper:+.1f} %)")
+        lines.append(f"| {name} | {p['c_p']:g} | {p['c_c']:g} | {p['V_max']:g} | "
+                     f"{p['contact_length'] / p['length']:g} | " + " | ".join(cells)
+                     + f" | {s['n_evaluations']} | {s['wall_s']:.1f} |")
+    lines += ["", "\\* Psi derived from the paper's energies with eq. (12) (the paper tables "
+              "only the energies in Sect. 4.3).", ""]
+    lc = [(s["parameters"]["contact_length"] / s["parameters"]["length"], s["best_psi"])
+          for _, s in members]
+    if len({round(x, 9) for x, _ in lc}) > 1:
+        lc.sort()
+        trend = all(b[1] < a[1] for a, b in zip(lc, lc[1:]))
+        lines += [f"Psi against L_c / L: "
+                  + ", ".join(f"{x:g}: {y:.4f}" for x, y in lc)
+                  + f" — {'improves' if trend else 'does not improve'} with L_c "
+                    "(paper: 2.884, 1.948, 1.575).", ""]
+    return "\n".join(lines)
+
+
+def pareto_report(study, fronts, weighted):
+    """Report of the Pareto study.
+
+    Parameters
+    ----------
+    study : dict
+        ``name``, ``description``, ``wall_s``, ``machine``, ``quick``, ``weighted_results``,
+        ``reference_point``.
+    fronts : list of (label, dict)
+        Per algorithm: ``n_nondominated``, ``hypervolume``, ``n_evaluations``, ``wall_s``,
+        ``best_psi``.
+    weighted : list of dict
+        Per weighted optimum: ``name``, ``c_p``, ``c_c``, ``F`` and per algorithm label
+        ``distance`` and ``dominated``; may be empty.
+    """
+    lines = [f"# {study['name']}: Pareto fronts of the three energies", ""]
+    if study.get("description"):
+        lines += [study["description"].strip(), ""]
+    lines += [UNITS_LINE, "",
+              "Objectives (SPEC §4): F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf), all "
+              f"minimised; hypervolume with reference point {study['reference_point']}.", "",
+              f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
+    if study.get("quick"):
+        lines += ["**quick mode** (`--quick`).", ""]
+    lines += ["| algorithm | non-dominated | hypervolume | evaluations | least Psi (c_p = c_c = 1) "
+              "| wall s |", "|---|---|---|---|---|---|"]
+    for label, f in fronts:
+        lines.append(f"| {label} | {f['n_nondominated']} | {fmt(f['hypervolume'])} | "
+                     f"{f['n_evaluations']} | {fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
+    lines.append("")
+    lines += ["## The weighted optima against the fronts", ""]
+    if not weighted:
+        lines += [f"No weighted optima found in `{study['weighted_results']}` (run the 4.3 "
+                  "family first, or set `weighted_results`).", ""]
+    else:
+        lines += [f"From `{study['weighted_results']}`. Distance: least Euclidean distance to "
+                  "the front's points with every objective scaled by its range over all fronts "
+                  "and weighted optima; dominated: some front point is no worse in every "
+                  "objective and better in one.", ""]
+        labels = [label for label, _ in fronts]
+        head = "| optimum | c_p | c_c | -bar Pi_ext | bar Pi_int | -bar Pi_c | " + " | ".join(
+            f"{lab}: distance | {lab}: dominated" for lab in labels) + " |"
+        lines += [head, "|" + "---|" * (6 + 2 * len(labels))]
+        for w in weighted:
+            cells = []
+            for lab in labels:
+                r = w["against"].get(lab, {})
+                cells += [fmt(r.get("distance")), fmt(r.get("dominated"))]
+            F = w["F"]
+            lines.append(f"| {w['name']} | {w['c_p']:g} | {w['c_c']:g} | {F[0]:.4f} | "
+                         f"{F[1]:.4f} | {F[2]:.4f} | " + " | ".join(cells) + " |")
+        lines.append("")
+        if any(w.get("settings_differ") for w in weighted):
+            lines += ["Note: some weighted optima were computed with other FE / solver "
+                      "settings than the fronts (see `study.json`).", ""]
+    return "\n".join(lines)
+
+
+def comparison_report(study, table):
+    """Report of the algorithm comparison at an equal evaluation budget.
+
+    Parameters
+    ----------
+    study : dict
+        ``name``, ``description``, ``max_evaluations``, ``wall_s``, ``machine``, ``quick``.
+    table : list of dict
+        Per algorithm: ``label``, ``name``, ``seeds``, ``best_at_budget`` (list per seed),
+        ``evaluations`` (list per seed), ``wall_s`` (list per seed).
+    """
+    import statistics
+
+    B = study["max_evaluations"]
+    lines = [f"# {study['name']}: algorithms at an equal budget of {B} evaluations", ""]
+    if study.get("description"):
+        lines += [study["description"].strip(), ""]
+    lines += [UNITS_LINE, "",
+              f"Best Psi among the first {B} evaluations of every run (a run stops after the "
+              "generation that reaches the budget; the evaluations beyond it are not counted).",
+              "", f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
+    if study.get("quick"):
+        lines += ["**quick mode** (`--quick`).", ""]
+    lines += ["| algorithm | seeds | median best Psi | min | max | per seed | wall s (mean) |",
+              "|---|---|---|---|---|---|---|"]
+    for r in table:
+        vals = [v for v in r["best_at_budget"] if v is not None and math.isfinite(v)]
+        med = statistics.median(vals) if vals else None
+        lines.append(f"| {r['label']} ({r['name']}) | {len(r['seeds'])} | {fmt(med)} | "
+                     f"{fmt(min(vals) if vals else None)} | {fmt(max(vals) if vals else None)} | "
+                     + ", ".join(fmt(v) for v in r["best_at_budget"])
+                     + f" | {sum(r['wall_s']) / len(r['wall_s']):.1f} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def check_report(summary):
+    """Report of the eq. (22) GA check (``summary.json`` of a check study)."""
+    tol = summary["tolerance"]
+    lines = [f"# {summary['study']}: the GA check of the paper's eq. (22)", "",
+             "Psi(x) = (1 - cos(2x)/2)(x² + 1) on [-15, 15], minimum Psi(0) = 0.5 "
+             "(dimensionless; SPEC §5).", "",
+             f"Algorithm {summary['algorithm']['name']}, options "
+             f"`{summary['algorithm']['options']}`, {summary['generations']} generations.", "",
+             "| seed | best x | best cost | relative error | solved |", "|---|---|---|---|---|"]
+    for seed, r in summary["seeds"].items():
+        lines.append(f"| {seed} | {r['best_x'][-1]:.3e} | {r['best_cost'][-1]:.10f} | "
+                     f"{r['rel_error'][-1]:.2e} | {fmt(r['rel_error'][-1] < tol)} |")
+    share = summary["solved_share"]
+    lines += ["", f"Share of seeds with relative error < {tol:g} after generation "
+              f"{summary['generations']}: {100 * share:.0f} % (paper: about "
+              f"{100 * PAPER_NOTES['check_share']:.0f} %; difference "
+              f"{100 * (share - PAPER_NOTES['check_share']):+.0f} points).", "",
+             f"- wall time {summary['wall_s']:.2f} s; machine: {summary['machine']}", ""]
+    return "\n".join(lines)
+
+
+def benchmark_report(name, rows, meta, quick=False):
+    """Report of the 25 benchmark shapes (``benchmark.csv`` rows, ``benchmark.json``)."""
+    by = {(r["height"], r["width"]): r for r in rows}
+    lines = [f"# {name}: the 25 benchmark shapes (paper Sect. 4.1)", "", UNITS_LINE, "",
+             f"- wall time {meta['wall_s']:.1f} s; machine: {meta['machine']}", ""]
+    if quick:
+        lines += ["**quick mode** (`--quick`): coarse mesh and steps.", ""]
+    ref = meta["reference"]
+    lines += ["## Reference strip (H^(III), W^(III)) (SPEC §7)", "",
+              "| quantity | this run | paper | relative |", "|---|---|---|---|"]
+    for key, paper in (("Pi_ext", 297.267), ("Pi_int_max", 127.587), ("Pi_c", 229.950)):
+        lines.append(f"| {key} [E·L0³] | {ref[key]:.3f} | {paper:.3f} | "
+                     f"{100 * (ref[key] - paper) / paper:+.2f} % |")
+    lines += ["", "## Rows of the paper's Table 2 (SPEC §7)", "",
+              "| shape | Psi | paper | bar Pi_ext | paper | bar Pi_int | paper | bar Pi_c | "
+              "paper |", "|---|---|---|---|---|---|---|---|---|"]
+    for (h, w), (psi, e, i, c) in PAPER_BENCHMARK.items():
+        r = by.get((h, w))
+        if r is None:
+            continue
+        lines.append(f"| (H^({h}), W^({w})) | {fmt(r['psi'], 3)} | {psi:.3f} | "
+                     f"{fmt(r['ext_norm'], 3)} | {e:.3f} | {fmt(r['int_norm'], 3)} | {i:.3f} | "
+                     f"{fmt(r['c_norm'], 3)} | {c:.3f} |")
+    top = [(r["height"], r["width"]) for r in rows[:5]]
+    lines += ["", "Five best: " + ", ".join(f"({h}, {w})" for h, w in top)
+              + " — paper: " + ", ".join(f"({h}, {w})" for h, w in PAPER_BENCHMARK_TOP5)
+              + (" (same order)." if top == PAPER_BENCHMARK_TOP5 else "."), "",
+              "Files: `benchmark.csv`, `benchmark.json`, `curves.npz`, plots `*.png`.", ""]
+    return "\n".join(lines)
