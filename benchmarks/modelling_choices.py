@@ -17,16 +17,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 from peelshape.simulate import simulate
 from peelshape.studies.benchmark import FAMILIES, benchmark_setup, cost
+from peelshape.studies.report import PAPER_BENCHMARK, PAPER_BENCHMARK_TOP5
 
-PAPER_REF = dict(Pi_ext=297.267, Pi_int=127.587, Pi_c=229.950)
-PAPER_ROWS = {  # (H, W): psi, ext, int, c  (SPEC §7)
-    ("V", "I"): (2.604, 1.141, 0.902, 1.212),
-    ("III", "III"): (3.000, 1.000, 1.000, 1.000),
-    ("V", "V"): (3.081, 0.697, 0.377, 0.788),
-    ("I", "V"): (3.502, 0.815, 1.006, 0.788),
-    ("I", "I"): (3.992, 1.682, 2.573, 1.212),
-}
-PAPER_TOP5 = [("V", "I"), ("IV", "I"), ("V", "II"), ("IV", "II"), ("V", "III")]
+PAPER_REF = dict(Pi_ext=297.267, Pi_int=127.587, Pi_c=229.950)   # SPEC §7
+PAPER_ROWS = PAPER_BENCHMARK          # (H, W): psi, ext, int, c  (SPEC §7)
+PAPER_TOP5 = PAPER_BENCHMARK_TOP5
 
 VARIANTS = {
     "default (exact, potential, vertical, free, 5 %)": {},

@@ -215,6 +215,19 @@ def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
+def _relax_start(qn, model, law, Dg, W):
+    """Assemble at the start of a relaxation and set the damping scaling ``Dg`` (the
+    tangent's diagonal, PeelDriver._relax_start).  Returns ``(Pi_int, Pi_adh)``."""
+    R, ab, K4 = W[0], W[1], W[7]
+    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+    for i in range(qn.shape[0]):
+        Dg[i] = abs(ab[i, KV])
+        if Dg[i] == 0.0:
+            Dg[i] = 1.0
+    return e_int, e_adh
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
                    n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, symmetric=True):
     # acceptance as path._descends: energy down, or unchanged to round-off with the
@@ -226,11 +239,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
     ndof = qn.shape[0]
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
-    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
-    for i in range(ndof):
-        Dg[i] = abs(ab[i, KV])
-        if Dg[i] == 0.0:
-            Dg[i] = 1.0
+    e_int, e_adh = _relax_start(qn, model, law, Dg, W)
     merit = e_int + e_adh
     c = RELAX_START
     for _ in range(budget):
@@ -279,11 +288,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     ndof = qn.shape[0]
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
-    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
-    for i in range(ndof):
-        Dg[i] = abs(ab[i, KV])
-        if Dg[i] == 0.0:
-            Dg[i] = 1.0
+    e_int, e_adh = _relax_start(qn, model, law, Dg, W)
     c = FLOW_START
     q_old[:] = qn
     used = 0

@@ -267,6 +267,19 @@ class PeelDriver:
             return self._relax_descent(q, u_target)
         return self._relax_flow(q, u_target)
 
+    def _relax_start(self, q, u_target):
+        """``(q, state, D)`` at the start of a relaxation: ``q`` moved to ``u_target``, its
+        state and the diagonal scaling ``D`` of the damping; ``state`` is None if that ``q``
+        is not admissible."""
+        q = q.copy()
+        q[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_target
+        if not self._admissible(q):
+            return q, None, None
+        state = self.model.evaluate(q)
+        D = np.abs(state[3][BANDWIDTH]).copy()
+        D[D == 0] = 1.0
+        return q, state, D
+
     def _relax_flow(self, q, u_target):
         """Backward-Euler steps of the gradient flow ``D dq/dt = -R(q)``.
 
@@ -275,13 +288,9 @@ class PeelDriver:
         so it serves the non-conservative force modes (slower than the descent).
         Returns ``(done, q, state)`` like :meth:`_relax_descent`.
         """
-        q = q.copy()
-        q[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_target
-        if not self._admissible(q):
+        q, state, D = self._relax_start(q, u_target)
+        if state is None:
             return False, q, None
-        state = self.model.evaluate(q)
-        D = np.abs(state[3][BANDWIDTH]).copy()
-        D[D == 0] = 1.0
         c, tol = FLOW_START, self.opt.tolerance
         q_old, used = q, 0
         while used < self.opt.relax_iterations:
@@ -327,13 +336,9 @@ class PeelDriver:
 
         Returns ``(done, q, state)`` with ``state`` evaluated at the returned ``q``.
         """
-        q = q.copy()
-        q[PRESCRIBED] = self.model.q_ref[PRESCRIBED] + u_target
-        if not self._admissible(q):
+        q, state, D = self._relax_start(q, u_target)
+        if state is None:
             return False, q, None
-        state = self.model.evaluate(q)
-        D = np.abs(state[3][BANDWIDTH]).copy()
-        D[D == 0] = 1.0
         merit = state[0] + state[1]
         c, tol = RELAX_START, self.opt.tolerance
         for _ in range(self.opt.relax_iterations):
