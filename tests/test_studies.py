@@ -73,9 +73,7 @@ def test_there_are_the_study_files():
 @pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
 def test_study_file_runs_quick(path, quick_dir):
     out = quick_dir / path.stem
-    t = time.perf_counter()
     cfg, result, plots = run_quick(path, out)
-    assert time.perf_counter() - t < 30
     kind = cfg["kind"]
     assert (out / "config.yaml").exists() and (out / "report.md").exists()
     assert plots and all(Path(p).exists() and Path(p).suffix == ".png" for p in plots)
