@@ -33,6 +33,11 @@ COLUMNS = {
 }
 
 
+def _one_of(name, value, allowed):
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
 def _finite_positive(name, value):
     if not (isinstance(value, (int, float, np.floating, np.integer))
             and not isinstance(value, bool) and math.isfinite(value) and value > 0):
@@ -163,12 +168,8 @@ class Adhesion:
         _finite_positive("adhesion.r0", self.r0)
         if self.contact_length is not None:
             _finite_positive("adhesion.contact_length", self.contact_length)
-        if self.section_law not in SECTION_LAWS:
-            raise ValueError(f"adhesion.section_law must be one of {SECTION_LAWS}, "
-                             f"got {self.section_law!r}")
-        if self.contact_forces not in CONTACT_FORCES:
-            raise ValueError(f"adhesion.contact_forces must be one of {CONTACT_FORCES}, "
-                             f"got {self.contact_forces!r}")
+        _one_of("adhesion.section_law", self.section_law, SECTION_LAWS)
+        _one_of("adhesion.contact_forces", self.contact_forces, CONTACT_FORCES)
         if self.cutoff is not None:
             _finite_positive("adhesion.cutoff", self.cutoff)
         if not (isinstance(self.n_gauss, int) and 1 <= self.n_gauss <= 16):
@@ -244,15 +245,9 @@ class Solver:
                              f"got {self.detach_fraction!r}")
         if not self.gap_guard < 1.0:
             raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
-        if self.predictor not in PREDICTORS:
-            raise ValueError(f"solver.predictor must be one of {PREDICTORS}, "
-                             f"got {self.predictor!r}")
-        if self.end_rotation not in END_ROTATIONS:
-            raise ValueError(f"solver.end_rotation must be one of {END_ROTATIONS}, "
-                             f"got {self.end_rotation!r}")
-        if self.reference_sections not in REFERENCE_SECTIONS:
-            raise ValueError(f"solver.reference_sections must be one of {REFERENCE_SECTIONS}, "
-                             f"got {self.reference_sections!r}")
+        _one_of("solver.predictor", self.predictor, PREDICTORS)
+        _one_of("solver.end_rotation", self.end_rotation, END_ROTATIONS)
+        _one_of("solver.reference_sections", self.reference_sections, REFERENCE_SECTIONS)
 
 
 @dataclass(frozen=True, eq=False)

@@ -79,6 +79,16 @@ def _global_numpy_seeded(rng):
         np.random.set_state(saved)
 
 
+def require_repair(problem):
+    """Raise ValueError unless a constrained peel problem repairs X before evaluating it."""
+    if getattr(problem, "design_space", None) is not None and not getattr(problem, "repair",
+                                                                           False):
+        raise ValueError(
+            "cmaes accepts no repair operator and its raw samples break the curvature "
+            "constraints: build the problem with repair=True (e.g. WeightedPeelProblem(..., "
+            "repair=True)); the evaluated designs are then recorded in out['X_eval']")
+
+
 def _check(name, value, *, integer=False, low=None, allow_none=False):
     if value is None and allow_none:
         return None
@@ -151,12 +161,7 @@ class CMAES(Algorithm):
     def _setup(self, problem, **kwargs):
         if problem.n_obj != 1:
             raise ValueError(f"CMAES is single-objective, the problem has n_obj={problem.n_obj}")
-        if getattr(problem, "design_space", None) is not None and not getattr(problem, "repair",
-                                                                               False):
-            raise ValueError(
-                "cmaes accepts no repair operator and its raw samples break the curvature "
-                "constraints: build the problem with repair=True (e.g. WeightedPeelProblem(..., "
-                "repair=True)); the evaluated designs are then recorded in out['X_eval']")
+        require_repair(problem)
         xl, xu = problem.bounds()
         self._xl = np.broadcast_to(np.asarray(xl, dtype=float), (problem.n_var,)).copy()
         self._xu = np.broadcast_to(np.asarray(xu, dtype=float), (problem.n_var,)).copy()

@@ -47,7 +47,7 @@ from pymoo.operators.mutation.pm import PM
 from pymoo.termination.max_gen import MaximumGenerationTermination
 from pymoo.util.ref_dirs import get_reference_directions
 
-from peelshape.algorithms.cmaes import CMAES
+from peelshape.algorithms.cmaes import CMAES, require_repair
 from peelshape.algorithms.paper_ga import PaperGA
 from peelshape.operators import (
     DEFAULT_FILTER_HALF_WIDTH,
@@ -90,14 +90,9 @@ def _pso(problem, o):
 
 
 def _cmaes(problem, o):
-    # x0: the best of n_x0 A.1 designs drawn with pymoo's random_state; the repair-mode check
-    # is in CMAES._setup
-    if getattr(problem, "design_space", None) is not None and not getattr(problem, "repair",
-                                                                           False):
-        raise ValueError(
-            "cmaes accepts no repair operator and its raw samples break the curvature "
-            "constraints: build the problem with repair=True (e.g. WeightedPeelProblem(..., "
-            "repair=True)); the evaluated designs are then recorded in out['X_eval']")
+    # x0: the best of n_x0 A.1 designs drawn with pymoo's random_state; fail early here, as
+    # CMAES._setup does
+    require_repair(problem)
     return CMAES(sigma=o["sigma"], pop_size=o["pop_size"], restarts=o["restarts"],
                  n_x0=o["n_x0"], filter_half_width=o["filter_half_width"],
                  max_tries=o["max_tries"])
