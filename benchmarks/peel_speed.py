@@ -1,7 +1,9 @@
 """Median wall time of the reference-strip peel (H = 25, W = 150, n_el^h = 200, default
 accuracy) on one core, fast (numba) backend.
 
-Warm-up (and, with a cold cache, compilation) is excluded; at least 5 repetitions.
+Warm-up (and, with a cold cache, compilation) is excluded; at least 5 repetitions.  The
+process is pinned to one core (``--core``, default the last one): unpinned, the scheduler's
+migrations between the two cores of this machine spread the median by +-15 %.
 The last line is ``reference_peel_median_s=<seconds>``.
 
     python benchmarks/peel_speed.py [--repeat 15] [--backend numba]
@@ -26,7 +28,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--backend", default="numba", choices=("numba", "numpy"))
+    ap.add_argument("--core", type=int, default=None, help="core to pin to (default: last)")
     args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        cores = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {args.core if args.core is not None else cores[-1]})
     repeat = max(5, args.repeat)
     setup = PeelSetup(Strip.uniform(), backend=args.backend)
     t = time.perf_counter()
@@ -38,7 +44,8 @@ def main():
         r = simulate(setup)
         times.append(time.perf_counter() - t)
     med = statistics.median(times)
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+    pinned = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "-"
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores (pinned to {pinned}), Python "
           f"{platform.python_version()}, backend {args.backend}")
     print(f"warm-up (incl. compile or cache load): {warm:.2f} s")
     print(f"peel: {r.status}, Pi_ext = {r.external_work:.4f}, Pi_int_max = "

@@ -32,7 +32,7 @@ def test_residual_and_tangent_match_the_plain_path(law, mode):
     arrays, params = fast.model_arrays(model), fast.law_parameters(model)
     R = np.empty(model.ndof)
     ab = np.empty((model.ndof, fast.NROWS))
-    K4 = np.empty((4, 4))
+    K4 = fast.workspace(arrays)
     for _ in range(5):
         q = model.q_ref.copy()
         q[0::3] += rng.normal(0, 0.2, model.n_nodes)
@@ -49,6 +49,36 @@ def test_residual_and_tangent_match_the_plain_path(law, mode):
         # residual only: same R, tangent untouched
         fast.assemble(q, arrays, params, False, R, ab, K4)
         np.testing.assert_allclose(R, R_ref, rtol=1e-10, atol=1e-11 * np.abs(R_ref).max())
+
+
+@pytest.mark.parametrize("mode", ["potential", "lever_arm"])
+def test_near_horizontal_sections_take_the_series_branch(mode):
+    """Sections turned by ~90 degrees (|H cos theta| < 1e-2 y): the vectorised closed form
+    is not used there (it divides by H cos theta); the kernel must redo them with the
+    series of line_potential, as the plain path does."""
+    rng = np.random.default_rng(5)
+    model = StripModel(np.linspace(0, L, 41), lambda S: 25.0 + 0.0 * S,
+                       lambda S: 150.0 + 0.0 * S, contact_start=93.0, section_law="exact",
+                       contact_forces=mode, cutoff=20.0)
+    arrays, params = fast.model_arrays(model), fast.law_parameters(model)
+    R = np.empty(model.ndof)
+    ab = np.empty((model.ndof, fast.NROWS))
+    work = fast.workspace(arrays)
+    q = model.q_ref.copy()
+    q[1::3] += rng.uniform(1.0, 3.0, model.n_nodes)
+    q[2::3] = np.where(rng.random(model.n_nodes) < 0.5,
+                       0.5 * np.pi - rng.uniform(0.0, 2e-4, model.n_nodes), 0.01)
+    y = 0.5 * (q[1::3][:-1] + q[1::3][1:])
+    c = np.cos(0.5 * (q[2::3][:-1] + q[2::3][1:]))
+    assert np.any(np.abs(25.0 * c) < 1e-2 * y)        # the branch is taken somewhere
+    e_int, e_adh, R_ref, ab_ref = model.evaluate(q)
+    f_int, f_adh = fast.assemble(q, arrays, params, True, R, ab, work)
+    assert f_adh == pytest.approx(e_adh, rel=1e-12)
+    np.testing.assert_allclose(R, R_ref, rtol=1e-10, atol=1e-11 * np.abs(R_ref).max())
+    K_ref = band_to_dense(ab_ref)
+    np.testing.assert_allclose(_fast_dense(ab), K_ref, rtol=1e-10,
+                               atol=1e-11 * np.abs(K_ref).max())
+    assert np.all(np.isfinite(R)) and np.all(np.isfinite(ab))
 
 
 @pytest.mark.parametrize("symmetric", [True, False])
@@ -89,6 +119,26 @@ def test_fast_peel_gives_the_plain_answers(shape):
     # the same algorithm: same path, to round-off
     assert quick.n_steps == plain.n_steps
     assert quick.external_work == pytest.approx(plain.external_work, rel=1e-9)
+
+
+@pytest.mark.parametrize("points", [2, 3, 8])
+def test_extrapolation_orders_agree(points):
+    """Every order of the extrapolating predictor: fast and plain take the same path, and
+    the answer does not depend on the order beyond the Newton tolerance."""
+    setup = PeelSetup(Strip.uniform()).with_options(extrapolation_points=points)
+    plain = simulate(setup.with_options(backend="numpy"))
+    quick = simulate(setup)
+    default = simulate(PeelSetup(Strip.uniform()))
+    assert (quick.n_steps, quick.n_newton) == (plain.n_steps, plain.n_newton)
+    assert quick.external_work == pytest.approx(plain.external_work, rel=1e-9)
+    assert quick.external_work == pytest.approx(default.external_work, rel=1e-6)
+    assert quick.max_internal_energy == pytest.approx(default.max_internal_energy, rel=1e-6)
+
+
+@pytest.mark.parametrize("bad", [1, 9, 2.5, True])
+def test_extrapolation_points_out_of_range(bad):
+    with pytest.raises(ValueError, match="solver.extrapolation_points"):
+        PeelSetup(Strip.uniform()).with_options(extrapolation_points=bad)
 
 
 def test_fast_budgets_and_snapshots():

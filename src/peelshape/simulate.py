@@ -20,7 +20,7 @@ from . import units
 from .fem.model import REFERENCE_SECTIONS, StripModel
 from .physics import adhesion as vdw
 from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS
-from .solve.path import END_ROTATIONS, PREDICTORS, PeelDriver
+from .solve.path import END_ROTATIONS, MAX_EXTRAPOLATION, PREDICTORS, PeelDriver
 
 #: File column -> PeelResult attribute (all energies in E L0^3, forces in E L0^2).
 COLUMNS = {
@@ -199,8 +199,11 @@ class Solver:
     relax_iterations 3000   relaxation iterations at a fold
     follow_final_snap False relax the final snap until the strip rests (else stop
                             once the adhesion left is below detach_fraction)
-    predictor      "extrapolate" start of Newton: "extrapolate" (quadratic through the
+    predictor      "extrapolate" start of Newton: "extrapolate" (polynomial through the
                             last states of the branch) or "tangent" (a solve)
+    extrapolation_points 5  states of the branch the extrapolation goes through
+                            (2..8; 5 = quartic: 627 solves on the reference peel,
+                            3 = quadratic: 1016)
     end_rotation   "free"   rotation of the lifted end: "free" or "clamped"
     reference_sections "vertical" stress-free sections: "vertical" or "normal"
     ============== ======== ====================================================
@@ -221,6 +224,7 @@ class Solver:
     relax_iterations: int = 3000
     follow_final_snap: bool = False
     predictor: str = "extrapolate"
+    extrapolation_points: int = 5
     end_rotation: str = "free"
     reference_sections: str = "vertical"
 
@@ -246,6 +250,10 @@ class Solver:
         if not self.gap_guard < 1.0:
             raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
         _one_of("solver.predictor", self.predictor, PREDICTORS)
+        v = self.extrapolation_points
+        if not (isinstance(v, int) and not isinstance(v, bool) and 2 <= v <= MAX_EXTRAPOLATION):
+            raise ValueError(f"solver.extrapolation_points must be an integer in 2..."
+                             f"{MAX_EXTRAPOLATION}, got {v!r}")
         _one_of("solver.end_rotation", self.end_rotation, END_ROTATIONS)
         _one_of("solver.reference_sections", self.reference_sections, REFERENCE_SECTIONS)
 

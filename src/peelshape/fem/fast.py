@@ -139,47 +139,108 @@ def line_potential(y, c, s, H, W, c9, c3, law):
             WH * (ghh * hp * hp - gh * H * c))
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
-def _scatter4(ab, K4, i0):
-    """Add the (y, theta) block of both nodes of the element starting at dof i0."""
-    for a in range(4):
-        ra = i0 + 1 + (a // 2) * 3 + (a % 2)
-        for b in range(4):
-            cb = i0 + 1 + (b // 2) * 3 + (b % 2)
-            ab[cb, KV + ra - cb] += K4[a, b]
+# rows of the adhesion work buffer: gathered inputs, then the law's outputs
+_Y, _C, _S, _H, _W, _PHI, _PY, _PT, _PYY, _PYT, _PTT = range(11)
+NBUF = 11
+# rows of the beam work buffer: cos, sin, energy, residual (6), moment term, element
+# tangent (21, upper triangle row by row)
+_BC, _BS, _BE, _BR, _BM, _BK = 0, 1, 2, 3, 9, 10
+NBEAM = 31
+
+
+@njit(cache=True)
+def workspace(arrays):
+    """Work space of :func:`assemble` for the model arrays of :func:`model_arrays`:
+    ``(K4 (4, 4): one element's adhesion block, bb (NBEAM, n_el): the element terms,
+    idx (m,): points within reach, buf (NBUF, m): their inputs and law values)``."""
+    m = max(1, arrays[3].shape[0])
+    return (np.empty((4, 4)), np.empty((NBEAM, arrays[0].shape[0])), np.empty(m, np.int64),
+            np.empty((NBUF, m)))
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def assemble(q, model, law, with_tangent, R, ab, K4):
-    """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
-
-    ``K4`` (4, 4) is work space (one element's adhesion block).
-    Returns ``(Pi_int, Pi_adh)``.
-    """
-    length, stiff, ref, pe, Na, Nb, wt, pH, pW = model
-    c9, c3, lawf, modef, cut0, cut1 = law
-    law_code = int(lawf)
-    mode = int(modef)
-    ndof = q.shape[0]
-    n_el = length.shape[0]
-    for i in range(ndof):
-        R[i] = 0.0
+def _exact_block(n, buf, c9, c3, with_tangent):
+    """The exact law (line_potential, closed form) at the ``n`` gathered points, branch-free
+    so that the loop vectorises.  Near-horizontal sections (the series branch) give
+    non-finite values here and are redone by the caller."""
     if with_tangent:
-        for j in range(ndof):
-            for r in range(KV - KL, KV + KL + 1):
-                ab[j, r] = 0.0
-    e_int = 0.0
-    be = np.empty(6)
-    bg = np.empty(6)
+        for j in range(n):
+            y = buf[_Y, j]
+            c = buf[_C, j]
+            H = buf[_H, j]
+            h = H * c
+            p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
+            p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
+            ih = 1.0 / h
+            g = (g1 - g2) * ih
+            gy = (p2 - p1) * ih
+            gyy = (dp2 - dp1) * ih
+            gh = (0.5 * (p1 + p2) - g) * ih
+            gyh = (0.5 * (dp1 + dp2) - gy) * ih
+            ghh = (0.25 * (dp2 - dp1) - 2.0 * gh) * ih
+            WH = buf[_W, j] * H
+            hp = -H * buf[_S, j]
+            buf[_PHI, j] = WH * g
+            buf[_PY, j] = WH * gy
+            buf[_PT, j] = WH * gh * hp
+            buf[_PYY, j] = WH * gyy
+            buf[_PYT, j] = WH * gyh * hp
+            buf[_PTT, j] = WH * (ghh * hp * hp - gh * H * c)
+    else:
+        for j in range(n):
+            y = buf[_Y, j]
+            c = buf[_C, j]
+            H = buf[_H, j]
+            h = H * c
+            p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
+            p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
+            ih = 1.0 / h
+            g = (g1 - g2) * ih
+            gy = (p2 - p1) * ih
+            gh = (0.5 * (p1 + p2) - g) * ih
+            WH = buf[_W, j] * H
+            hp = -H * buf[_S, j]
+            buf[_PHI, j] = WH * g
+            buf[_PY, j] = WH * gy
+            buf[_PT, j] = WH * gh * hp
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def _thick_block(n, buf, c9, c3, with_tangent):
+    """The thick-section law (line_potential) at the ``n`` gathered points, branch-free."""
+    for j in range(n):
+        y = buf[_Y, j]
+        c = buf[_C, j]
+        s = buf[_S, j]
+        H = buf[_H, j]
+        W = buf[_W, j]
+        p, dp, g = _edge(y - 0.5 * H * c, c9, c3)
+        ic = 1.0 / c
+        hs = 0.5 * H * s
+        buf[_PHI, j] = W * g * ic
+        buf[_PY, j] = -W * p * ic
+        buf[_PT, j] = W * (-p * hs * ic + g * s * ic * ic)
+        buf[_PYY, j] = -W * dp * ic
+        buf[_PYT, j] = W * (-dp * hs * ic - p * s * ic * ic)
+        buf[_PTT, j] = W * (-dp * hs * hs * ic - 0.5 * H * p - 2.0 * p * hs * s * ic * ic
+                            + g * (c * c + 2.0 * s * s) * ic * ic * ic)
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def _beam_block(q, length, stiff, ref, bb, with_tangent):
+    """Per-element beam terms into ``bb`` (rows _B*): energy, residual rows and the element
+    tangent (material, bending and geometric parts; upper triangle).  One loop without
+    calls or branches, which the compiler vectorises; the sines and cosines of the element
+    rotations come in rows _BC, _BS."""
+    n_el = length.shape[0]
     for e in range(n_el):
         i0 = 3 * e
         l = length[e]
         il = 1.0 / l
         dx = (q[i0 + 3] - q[i0]) * il
         dy = (q[i0 + 4] - q[i0 + 1]) * il
-        t = 0.5 * (q[i0 + 2] + q[i0 + 5])
-        c = math.cos(t)
-        s = math.sin(t)
+        c = bb[_BC, e]
+        s = bb[_BS, e]
         eps = dx * c + dy * s - 1.0
         gam = -dx * s + dy * c
         kap = (q[i0 + 5] - q[i0 + 2]) * il
@@ -192,66 +253,212 @@ def assemble(q, model, law, with_tangent, R, ab, K4):
         N = EA * de
         Q = GA * dg
         M = EI * dk
-        e_int += 0.5 * l * (N * de + Q * dg + M * dk)
-        be[0] = -c * il
-        be[1] = -s * il
-        be[2] = 0.5 * gam
-        be[3] = c * il
-        be[4] = s * il
-        be[5] = 0.5 * gam
-        bg[0] = s * il
-        bg[1] = -c * il
-        bg[2] = -0.5 * (1.0 + eps)
-        bg[3] = -s * il
-        bg[4] = c * il
-        bg[5] = -0.5 * (1.0 + eps)
-        # kappa variation: -1/l on theta_a, +1/l on theta_b
-        for j in range(6):
-            R[i0 + j] += l * (N * be[j] + Q * bg[j])
-        R[i0 + 2] -= l * M * il
-        R[i0 + 5] += l * M * il
+        bb[_BE, e] = 0.5 * l * (N * de + Q * dg + M * dk)
+        be0 = -c * il
+        be1 = -s * il
+        be2 = 0.5 * gam
+        be3 = c * il
+        be4 = s * il
+        be5 = 0.5 * gam
+        bg0 = s * il
+        bg1 = -c * il
+        bg2 = -0.5 * (1.0 + eps)
+        bg3 = -s * il
+        bg4 = c * il
+        bg5 = -0.5 * (1.0 + eps)
+        bb[_BR + 0, e] = l * (N * be0 + Q * bg0)
+        bb[_BR + 1, e] = l * (N * be1 + Q * bg1)
+        bb[_BR + 2, e] = l * (N * be2 + Q * bg2)
+        bb[_BR + 3, e] = l * (N * be3 + Q * bg3)
+        bb[_BR + 4, e] = l * (N * be4 + Q * bg4)
+        bb[_BR + 5, e] = l * (N * be5 + Q * bg5)
+        bb[_BM, e] = l * M * il
         if with_tangent:
-            gx = -0.5 * il * (N * s + Q * c)
-            gy = 0.5 * il * (N * c - Q * s)
-            gtt = 0.25 * (-N * (1.0 + eps) - Q * gam)
-            for k in range(6):
-                lbk = l * EA * be[k]
-                lgk = l * GA * bg[k]
-                ab[i0 + k, KV] += lbk * be[k] + lgk * bg[k]
-                for j in range(k + 1, 6):
-                    v = lbk * be[j] + lgk * bg[j]
-                    ab[i0 + k, KV + j - k] += v
-                    ab[i0 + j, KV + k - j] += v
-            # bending: EI (1/l)^2 l on the theta block
+            lgx = l * (-0.5 * il * (N * s + Q * c))
+            lgy = l * (0.5 * il * (N * c - Q * s))
+            lgt = l * (0.25 * (-N * (1.0 + eps) - Q * gam))
             kb = EI * il
-            ab[i0 + 2, KV] += kb
-            ab[i0 + 5, KV] += kb
-            ab[i0 + 2, KV + 3] -= kb
-            ab[i0 + 5, KV - 3] -= kb
-            # geometric stiffness (symmetric): translations x rotations, rotations x rotations
-            for rot in (2, 5):
-                for tr, val in ((3, gx), (0, -gx), (4, gy), (1, -gy)):
-                    ab[i0 + rot, KV + tr - rot] += l * val
-                    ab[i0 + tr, KV + rot - tr] += l * val
-                for rot2 in (2, 5):
-                    ab[i0 + rot2, KV + rot - rot2] += l * gtt
+            lb0 = l * EA * be0
+            lg0 = l * GA * bg0
+            lb1 = l * EA * be1
+            lg1 = l * GA * bg1
+            lb2 = l * EA * be2
+            lg2 = l * GA * bg2
+            lb3 = l * EA * be3
+            lg3 = l * GA * bg3
+            lb4 = l * EA * be4
+            lg4 = l * GA * bg4
+            lb5 = l * EA * be5
+            lg5 = l * GA * bg5
+            # material + bending + geometric, upper triangle row by row
+            bb[_BK + 0, e] = lb0 * be0 + lg0 * bg0
+            bb[_BK + 1, e] = lb0 * be1 + lg0 * bg1
+            bb[_BK + 2, e] = lb0 * be2 + lg0 * bg2 - lgx
+            bb[_BK + 3, e] = lb0 * be3 + lg0 * bg3
+            bb[_BK + 4, e] = lb0 * be4 + lg0 * bg4
+            bb[_BK + 5, e] = lb0 * be5 + lg0 * bg5 - lgx
+            bb[_BK + 6, e] = lb1 * be1 + lg1 * bg1
+            bb[_BK + 7, e] = lb1 * be2 + lg1 * bg2 - lgy
+            bb[_BK + 8, e] = lb1 * be3 + lg1 * bg3
+            bb[_BK + 9, e] = lb1 * be4 + lg1 * bg4
+            bb[_BK + 10, e] = lb1 * be5 + lg1 * bg5 - lgy
+            bb[_BK + 11, e] = lb2 * be2 + lg2 * bg2 + kb + lgt
+            bb[_BK + 12, e] = lb2 * be3 + lg2 * bg3 + lgx
+            bb[_BK + 13, e] = lb2 * be4 + lg2 * bg4 + lgy
+            bb[_BK + 14, e] = lb2 * be5 + lg2 * bg5 - kb + lgt
+            bb[_BK + 15, e] = lb3 * be3 + lg3 * bg3
+            bb[_BK + 16, e] = lb3 * be4 + lg3 * bg4
+            bb[_BK + 17, e] = lb3 * be5 + lg3 * bg5 + lgx
+            bb[_BK + 18, e] = lb4 * be4 + lg4 * bg4
+            bb[_BK + 19, e] = lb4 * be5 + lg4 * bg5 + lgy
+            bb[_BK + 20, e] = lb5 * be5 + lg5 * bg5 + kb + lgt
+
+
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def _scatter4(ab, K4, i0):
+    """Add the (y, theta) block of both nodes of the element starting at dof i0."""
+    for a in range(4):
+        ra = i0 + 1 + (a // 2) * 3 + (a % 2)
+        for b in range(4):
+            cb = i0 + 1 + (b // 2) * 3 + (b % 2)
+            ab[cb, KV + ra - cb] += K4[a, b]
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def assemble(q, model, law, with_tangent, R, ab, work):
+    """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
+
+    ``work`` is the work space of :func:`workspace`.  Returns ``(Pi_int, Pi_adh)``.
+    """
+    K4, bb, idx, buf = work
+    length, stiff, ref, pe, Na, Nb, wt, pH, pW = model
+    c9, c3, lawf, modef, cut0, cut1 = law
+    law_code = int(lawf)
+    mode = int(modef)
+    ndof = q.shape[0]
+    n_el = length.shape[0]
+    for i in range(ndof):
+        R[i] = 0.0
+    if with_tangent:
+        for j in range(ndof):
+            for r in range(KV - KL, KV + KL + 1):
+                ab[j, r] = 0.0
+    # Beam: sines and cosines (scalar calls), the element terms in one vectorised loop
+    # (_beam_block), then the scatter in the order of the element loop.
+    for e in range(n_el):
+        t = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
+        bb[_BC, e] = math.cos(t)
+        bb[_BS, e] = math.sin(t)
+    _beam_block(q, length, stiff, ref, bb, with_tangent)
+    e_int = 0.0
+    for e in range(n_el):
+        i0 = 3 * e
+        e_int += bb[_BE, e]
+        for j in range(6):
+            R[i0 + j] += bb[_BR + j, e]
+        R[i0 + 2] -= bb[_BM, e]
+        R[i0 + 5] += bb[_BM, e]
+        if with_tangent:
+            ab[i0 + 0, KV] += bb[_BK + 0, e]
+            v = bb[_BK + 1, e]
+            ab[i0 + 0, KV + 1] += v
+            ab[i0 + 1, KV - 1] += v
+            v = bb[_BK + 2, e]
+            ab[i0 + 0, KV + 2] += v
+            ab[i0 + 2, KV - 2] += v
+            v = bb[_BK + 3, e]
+            ab[i0 + 0, KV + 3] += v
+            ab[i0 + 3, KV - 3] += v
+            v = bb[_BK + 4, e]
+            ab[i0 + 0, KV + 4] += v
+            ab[i0 + 4, KV - 4] += v
+            v = bb[_BK + 5, e]
+            ab[i0 + 0, KV + 5] += v
+            ab[i0 + 5, KV - 5] += v
+            ab[i0 + 1, KV] += bb[_BK + 6, e]
+            v = bb[_BK + 7, e]
+            ab[i0 + 1, KV + 1] += v
+            ab[i0 + 2, KV - 1] += v
+            v = bb[_BK + 8, e]
+            ab[i0 + 1, KV + 2] += v
+            ab[i0 + 3, KV - 2] += v
+            v = bb[_BK + 9, e]
+            ab[i0 + 1, KV + 3] += v
+            ab[i0 + 4, KV - 3] += v
+            v = bb[_BK + 10, e]
+            ab[i0 + 1, KV + 4] += v
+            ab[i0 + 5, KV - 4] += v
+            ab[i0 + 2, KV] += bb[_BK + 11, e]
+            v = bb[_BK + 12, e]
+            ab[i0 + 2, KV + 1] += v
+            ab[i0 + 3, KV - 1] += v
+            v = bb[_BK + 13, e]
+            ab[i0 + 2, KV + 2] += v
+            ab[i0 + 4, KV - 2] += v
+            v = bb[_BK + 14, e]
+            ab[i0 + 2, KV + 3] += v
+            ab[i0 + 5, KV - 3] += v
+            ab[i0 + 3, KV] += bb[_BK + 15, e]
+            v = bb[_BK + 16, e]
+            ab[i0 + 3, KV + 1] += v
+            ab[i0 + 4, KV - 1] += v
+            v = bb[_BK + 17, e]
+            ab[i0 + 3, KV + 2] += v
+            ab[i0 + 5, KV - 2] += v
+            ab[i0 + 4, KV] += bb[_BK + 18, e]
+            v = bb[_BK + 19, e]
+            ab[i0 + 4, KV + 1] += v
+            ab[i0 + 5, KV - 1] += v
+            ab[i0 + 5, KV] += bb[_BK + 20, e]
+    # Adhesion in three passes: gather the points within reach (scalar, with their sin and
+    # cos), the law at all of them in one branch-free loop (which the compiler vectorises),
+    # then the rare cases (near-horizontal sections, cut-off window), the contact-force
+    # mode and the scatter (scalar).
     e_adh = 0.0
-    e_open = -1
     m = pe.shape[0]
+    n_in = 0
     for k in range(m):
         H = pH[k]
+        i0 = 3 * pe[k]
+        y = Na[k] * q[i0 + 1] + Nb[k] * q[i0 + 4]
+        if y - 0.5 * H >= cut1:
+            continue            # out of reach: chi = 0 (the cut-off of physics.adhesion)
+        t = Na[k] * q[i0 + 2] + Nb[k] * q[i0 + 5]
+        idx[n_in] = k
+        buf[_Y, n_in] = y
+        buf[_C, n_in] = math.cos(t)
+        buf[_S, n_in] = math.sin(t)
+        buf[_H, n_in] = H
+        buf[_W, n_in] = pW[k]
+        n_in += 1
+    if law_code == THICK:
+        _thick_block(n_in, buf, c9, c3, with_tangent)
+    else:
+        _exact_block(n_in, buf, c9, c3, with_tangent)
+    e_open = -1
+    pyy = pyt = ptt = 0.0
+    for j in range(n_in):
+        k = idx[j]
         e = pe[k]
         i0 = 3 * e
         na = Na[k]
         nb = Nb[k]
-        y = na * q[i0 + 1] + nb * q[i0 + 4]
+        y = buf[_Y, j]
+        c = buf[_C, j]
+        s = buf[_S, j]
+        H = buf[_H, j]
+        if law_code == EXACT and abs(H * c) < _SERIES_SWITCH * y:
+            phi, py, pt, pyy, pyt, ptt = line_potential(y, c, s, H, buf[_W, j], c9, c3,
+                                                        law_code)
+        else:
+            phi = buf[_PHI, j]
+            py = buf[_PY, j]
+            pt = buf[_PT, j]
+            if with_tangent:
+                pyy = buf[_PYY, j]
+                pyt = buf[_PYT, j]
+                ptt = buf[_PTT, j]
         d = y - 0.5 * H
-        if d >= cut1:
-            continue            # out of reach: chi = 0 (the cut-off of physics.adhesion)
-        t = na * q[i0 + 2] + nb * q[i0 + 5]
-        c = math.cos(t)
-        s = math.sin(t)
-        phi, py, pt, pyy, pyt, ptt = line_potential(y, c, s, H, pW[k], c9, c3, law_code)
         if d > cut0:
             w = cut1 - cut0
             tt = (d - cut0) / w

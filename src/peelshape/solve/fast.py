@@ -47,8 +47,8 @@ _FM = False
 # error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
 # treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
-from ..fem.fast import (KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
-                        lu_factor, lu_subst)
+from ..fem.fast import (KL, KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
+                        lu_factor, lu_subst, workspace)
 from .path import (CHORD_CONTRACTION, FLOW_DECREASE, FLOW_INCREASE, FLOW_START, RELAX_DECREASE,
                    RELAX_INCREASE, RELAX_MIN, RELAX_START, PathRecord, path_maxima)
 
@@ -87,10 +87,16 @@ def _factor(ab, fixed, ipiv, abw, symmetric):
     positive definite, pivoted LU otherwise.  Returns 1 (LDL^T), 2 (LU) or 0 (singular)."""
     apply_dirichlet(ab, fixed)
     if symmetric:
-        abw[:, :] = ab
+        # LDL^T writes only the diagonal and the lower half of the band: keep those
+        n = ab.shape[0]
+        for j in range(n):
+            for r in range(KV, KV + KL + 1):
+                abw[j, r] = ab[j, r]
         if ldlt_factor(ab):
             return 1
-        ab[:, :] = abw
+        for j in range(n):
+            for r in range(KV, KV + KL + 1):
+                ab[j, r] = abw[j, r]
     return 2 if lu_factor(ab, ipiv) else 0
 
 
@@ -156,7 +162,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
     ``W`` is the work-space tuple of :func:`_peel`.  Returns ``(ok, iterations, Pi_int,
     Pi_adh, n_newton)``; on success ``W.R`` holds the residual at the converged ``q``.
     """
-    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    R, ab, rhs, trial, ipiv, abw, bw, AW = W
     ndof = q.shape[0]
     e_int = 0.0
     e_adh = 0.0
@@ -165,7 +171,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
     it = 0
     for it in range(max_it + 1):
         chord = kind != 0
-        e_int, e_adh = assemble(q, model, law, not chord, R, ab, K4)
+        e_int, e_adh = assemble(q, model, law, not chord, R, ab, AW)
         res = _residual_norm(R, free)
         if not math.isfinite(res):
             return False, it, e_int, e_adh, n_newton
@@ -178,7 +184,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
             break
         if not chord or res > CHORD_CONTRACTION * prev:
             if chord:
-                assemble(q, model, law, True, R, ab, K4)
+                assemble(q, model, law, True, R, ab, AW)
             kind = _factor(ab, fixed, ipiv, abw, symmetric)
             if kind == 0:
                 return False, it + 1, e_int, e_adh, n_newton
@@ -196,9 +202,9 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
     """``out = q + du v`` guarded, ``v`` the response to a unit lift through the tangent."""
-    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    R, ab, rhs, trial, ipiv, abw, bw, AW = W
     ndof = q.shape[0]
-    assemble(q, model, law, True, R, ab, K4)
+    assemble(q, model, law, True, R, ab, AW)
     for i in range(ndof):
         rhs[i] = 0.0
     for i in range(max(0, PRESCRIBED - 5), min(ndof, PRESCRIBED + 6)):
@@ -218,8 +224,8 @@ def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
 def _relax_start(qn, model, law, Dg, W):
     """Assemble at the start of a relaxation and set the damping scaling ``Dg`` (the
     tangent's diagonal, PeelDriver._relax_start).  Returns ``(Pi_int, Pi_adh)``."""
-    R, ab, K4 = W[0], W[1], W[7]
-    e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+    R, ab, AW = W[0], W[1], W[7]
+    e_int, e_adh = assemble(qn, model, law, True, R, ab, AW)
     for i in range(qn.shape[0]):
         Dg[i] = abs(ab[i, KV])
         if Dg[i] == 0.0:
@@ -235,7 +241,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
     """PeelDriver._relax_descent: damped-Newton descent of the total energy from ``qn``
     (updated in place).  Returns ``(done, have_state, Pi_int, Pi_adh, n_newton, n_relax)``;
     ``W.R`` holds the residual at the returned ``qn``."""
-    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    R, ab, rhs, trial, ipiv, abw, bw, AW = W
     ndof = qn.shape[0]
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
@@ -261,7 +267,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
         kind = _factor(ab, fixed, ipiv, abw, symmetric)
         if kind != 0 and _subst(ab, rhs, ipiv, kind):
             if _guarded(qn, rhs, trial, model, law, gap_min):
-                et_int, et_adh = assemble(trial, model, law, True, R, ab, K4)
+                et_int, et_adh = assemble(trial, model, law, True, R, ab, AW)
                 m = et_int + et_adh
                 res_t = _residual_norm(R, free)
                 if math.isfinite(res_t) and (m < merit or (
@@ -284,7 +290,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
     place), for the non-conservative force modes.  Same returns as :func:`_relax_descent`.
     ``q_old`` and ``R_acc`` are work arrays."""
-    R, ab, rhs, trial, ipiv, abw, bw, K4 = W
+    R, ab, rhs, trial, ipiv, abw, bw, AW = W
     ndof = qn.shape[0]
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
@@ -297,7 +303,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
         ok = False
         itk = 0
         for itk in range(max_it + 8):
-            e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+            e_int, e_adh = assemble(qn, model, law, True, R, ab, AW)
             fin = True
             rmax = 0.0
             for i in range(ndof):
@@ -330,7 +336,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
         if not ok:
             c *= FLOW_INCREASE
             qn[:] = q_old
-            e_int, e_adh = assemble(qn, model, law, True, R, ab, K4)
+            e_int, e_adh = assemble(qn, model, law, True, R, ab, AW)
             continue
         q_old[:] = qn
         if _residual_norm(R, free) < tol or (not follow and abs(e_adh) < thresh):
@@ -349,7 +355,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
 
     fopt = (du_max, du_min, growth, tolerance, gap_min, u_max, detach_fraction,
             extrapolate (0/1), follow_final_snap (0/1))
-    iopt = (easy_iterations, max_iterations, max_steps, max_newton, relax_iterations)
+    iopt = (easy_iterations, max_iterations, max_steps, max_newton, relax_iterations,
+            extrapolation_points)
     counters (out) = (n_records, n_steps, n_snaps, n_newton, n_relax, landing, n_snapshots)
     floats (out) = (external_work, u_detach)
     """
@@ -368,13 +375,14 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     qn = np.empty(ndof)
     Dg = np.empty(ndof)
     q_old = np.empty(ndof)
-    hist_q = np.empty((3, ndof))
-    hist_u = np.empty(3)
+    n_pts = iopt[5]
+    hist_q = np.empty((n_pts, ndof))
+    hist_u = np.empty(n_pts)
     ab_acc = np.empty((ndof, NROWS))
     R_acc = np.empty(ndof)
     W = (np.empty(ndof), np.empty((ndof, NROWS)), np.empty(ndof), np.empty(ndof),
          np.empty(ndof, np.int64), np.empty((ndof, NROWS)), np.empty(ndof),
-         np.empty((4, 4)))
+         workspace(model))
     R, ab, rhs, trial = W[0], W[1], W[2], W[3]
     n_rec = 0
     n_steps = 0
@@ -448,12 +456,11 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             u = u_new
             n_rec, n_shot = _record(n_rec, n_shot, u, R[PRESCRIBED], e_int, e_adh, q, out_u,
                                     out_P, out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
-            if n_hist == 3:
-                hist_q[0, :] = hist_q[1]
-                hist_q[1, :] = hist_q[2]
-                hist_u[0] = hist_u[1]
-                hist_u[1] = hist_u[2]
-                n_hist = 2
+            if n_hist == n_pts:
+                for a in range(n_pts - 1):
+                    hist_q[a, :] = hist_q[a + 1]
+                    hist_u[a] = hist_u[a + 1]
+                n_hist = n_pts - 1
             hist_q[n_hist, :] = q
             hist_u[n_hist] = u
             n_hist += 1
@@ -541,7 +548,8 @@ def run_fast(model, options, contact_energy, snapshot_u=()):
                      float(options.predictor == "extrapolate"),
                      float(options.follow_final_snap)])
     iopt = np.array([options.easy_iterations, options.max_iterations, options.max_steps,
-                     options.max_newton, options.relax_iterations], np.int64)
+                     options.max_newton, options.relax_iterations,
+                     options.extrapolation_points], np.int64)
     snaps = np.array(sorted(float(s) for s in snapshot_u), float)
     n_max = options.max_steps + 2
     out = [np.zeros(n_max) for _ in range(4)]
