@@ -139,13 +139,45 @@ def line_potential(y, c, s, H, W, c9, c3, law):
             WH * (ghh * hp * hp - gh * H * c))
 
 
+# sin and cos in a loop the compiler vectorises (libm's are calls): Cody-Waite reduction by
+# pi/2 and the minimax kernels of fdlibm (k_sin.c, k_cos.c); within 1 ulp of libm (measured
+# over |t| <= 50: 85-90 % bit-equal, the rest 1 ulp apart).
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1, _PIO2_1T = 1.57079632673412561417e+00, 6.07710050650619224932e-11
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def sincos_rows(t, c, s, n):
+    """``c[i], s[i] = cos(t[i]), sin(t[i])`` for ``i < n`` (separate arrays, |t| < 1e5)."""
+    for i in range(n):
+        x = t[i]
+        k = math.floor(x * _INV_PIO2 + 0.5)
+        fk = float(k)
+        r = (x - fk * _PIO2_1) - fk * _PIO2_1T
+        z = r * r
+        sr = r + z * r * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        cr = w + (((1.0 - w) - hz)
+                  + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+        q = k & 3
+        a = cr if (q & 1) else sr       # sin, up to its sign
+        b = sr if (q & 1) else cr       # cos, up to its sign
+        s[i] = -a if (q & 2) else a
+        c[i] = -b if ((q + 1) & 2) else b
+
+
 # rows of the adhesion work buffer: gathered inputs, then the law's outputs
-_Y, _C, _S, _H, _W, _PHI, _PY, _PT, _PYY, _PYT, _PTT = range(11)
-NBUF = 11
+_Y, _C, _S, _H, _W, _PHI, _PY, _PT, _PYY, _PYT, _PTT, _T = range(12)
+NBUF = 12
 # rows of the beam work buffer: cos, sin, energy, residual (6), moment term, element
-# tangent (21, upper triangle row by row)
-_BC, _BS, _BE, _BR, _BM, _BK = 0, 1, 2, 3, 9, 10
-NBEAM = 31
+# tangent (21, upper triangle row by row), rotation
+_BC, _BS, _BE, _BR, _BM, _BK, _BT = 0, 1, 2, 3, 9, 10, 31
+NBEAM = 32
 
 
 @njit(cache=True)
@@ -343,12 +375,11 @@ def assemble(q, model, law, with_tangent, R, ab, work):
         for j in range(ndof):
             for r in range(KV - KL, KV + KL + 1):
                 ab[j, r] = 0.0
-    # Beam: sines and cosines (scalar calls), the element terms in one vectorised loop
+    # Beam: sines and cosines, the element terms in one vectorised loop
     # (_beam_block), then the scatter in the order of the element loop.
     for e in range(n_el):
-        t = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
-        bb[_BC, e] = math.cos(t)
-        bb[_BS, e] = math.sin(t)
+        bb[_BT, e] = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
+    sincos_rows(bb[_BT], bb[_BC], bb[_BS], n_el)
     _beam_block(q, length, stiff, ref, bb, with_tangent)
     e_int = 0.0
     for e in range(n_el):
@@ -410,8 +441,8 @@ def assemble(q, model, law, with_tangent, R, ab, work):
             ab[i0 + 4, KV + 1] += v
             ab[i0 + 5, KV - 1] += v
             ab[i0 + 5, KV] += bb[_BK + 20, e]
-    # Adhesion in three passes: gather the points within reach (scalar, with their sin and
-    # cos), the law at all of them in one branch-free loop (which the compiler vectorises),
+    # Adhesion in three passes: gather the points within reach (scalar), their sines and
+    # cosines and the law at all of them in branch-free loops (which the compiler vectorises),
     # then the rare cases (near-horizontal sections, cut-off window), the contact-force
     # mode and the scatter (scalar).
     e_adh = 0.0
@@ -423,14 +454,13 @@ def assemble(q, model, law, with_tangent, R, ab, work):
         y = Na[k] * q[i0 + 1] + Nb[k] * q[i0 + 4]
         if y - 0.5 * H >= cut1:
             continue            # out of reach: chi = 0 (the cut-off of physics.adhesion)
-        t = Na[k] * q[i0 + 2] + Nb[k] * q[i0 + 5]
         idx[n_in] = k
         buf[_Y, n_in] = y
-        buf[_C, n_in] = math.cos(t)
-        buf[_S, n_in] = math.sin(t)
+        buf[_T, n_in] = Na[k] * q[i0 + 2] + Nb[k] * q[i0 + 5]
         buf[_H, n_in] = H
         buf[_W, n_in] = pW[k]
         n_in += 1
+    sincos_rows(buf[_T], buf[_C], buf[_S], n_in)
     if law_code == THICK:
         _thick_block(n_in, buf, c9, c3, with_tangent)
     else:
