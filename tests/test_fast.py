@@ -151,3 +151,16 @@ def test_fast_budgets_and_snapshots():
     assert f.status == "failed" and "u_max" in f.reason
     f = simulate(s.with_options(max_newton=100))
     assert f.status == "failed" and "Newton budget" in f.reason
+
+
+def test_vectorised_sincos_is_within_one_ulp_of_libm():
+    rng = np.random.default_rng(2)
+    k = np.arange(-40, 41)
+    t = np.concatenate([rng.uniform(-60.0, 60.0, 20000), rng.normal(0.0, 1e-3, 1000),
+                        k * np.pi / 4, k * np.pi / 2 + 1e-12, [0.0, -0.0, 1e-300, 1e4]])
+    c, s = np.empty_like(t), np.empty_like(t)
+    fast.sincos_rows(t, c, s, t.size)
+    for got, ref in ((c, np.cos(t)), (s, np.sin(t))):
+        ulp = np.spacing(np.maximum(np.abs(ref), 1e-300))
+        assert np.all(np.abs(got - ref) <= np.maximum(ulp, 1.2e-16)), np.abs(got - ref).max()
+    assert np.mean(c == np.cos(t)) > 0.8
