@@ -78,7 +78,8 @@ def test_near_horizontal_sections_take_the_series_branch(mode):
     K_ref = band_to_dense(ab_ref)
     np.testing.assert_allclose(_fast_dense(ab), K_ref, rtol=1e-10,
                                atol=1e-11 * np.abs(K_ref).max())
-    assert np.all(np.isfinite(R)) and np.all(np.isfinite(ab))
+    assert np.all(np.isfinite(R))
+    assert np.all(np.isfinite(ab[:, fast.KV - fast.KL:fast.KV + fast.KL + 1]))  # the band
 
 
 @pytest.mark.parametrize("symmetric", [True, False])
