@@ -262,8 +262,9 @@ def _thick_block(n, buf, c9, c3, with_tangent):
 def _beam_block(q, length, stiff, ref, bb, with_tangent):
     """Per-element beam terms into ``bb`` (rows _B*): energy, residual rows and the element
     tangent (material, bending and geometric parts; upper triangle).  One loop without
-    calls or branches, which the compiler vectorises; the sines and cosines of the element
-    rotations come in rows _BC, _BS."""
+    calls; the sines and cosines of the element rotations come in rows _BC, _BS.  (LLVM does
+    not vectorise it -- scalar code in its assembly -- and it measured neither faster nor
+    slower than the former fused loop.)"""
     n_el = length.shape[0]
     for e in range(n_el):
         i0 = 3 * e
@@ -375,8 +376,8 @@ def assemble(q, model, law, with_tangent, R, ab, work):
         for j in range(ndof):
             for r in range(KV - KL, KV + KL + 1):
                 ab[j, r] = 0.0
-    # Beam: sines and cosines, the element terms in one vectorised loop
-    # (_beam_block), then the scatter in the order of the element loop.
+    # Beam: sines and cosines (vectorised), the element terms (_beam_block), then the
+    # scatter in the order of the element loop.
     for e in range(n_el):
         bb[_BT, e] = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
     sincos_rows(bb[_BT], bb[_BC], bb[_BS], n_el)
@@ -564,8 +565,9 @@ def ldlt_factor(ab):
 
     Only for positive definite matrices, where it is as stable as Cholesky: returns False on
     the first pivot that is not positive and finite (an indefinite matrix, e.g. past a fold
-    or in the relaxation), for the caller to fall back to the pivoted :func:`lu_factor`.  The interior columns run loops of constant length KL (unrolled by
-    the compiler), the last KL columns the general ones.
+    or in the relaxation), for the caller to fall back to the pivoted :func:`lu_factor`.
+    The interior columns run loops of constant length KL (unrolled by the compiler), the
+    last KL columns the general ones.
     """
     n = ab.shape[0]
     for j in range(n):
