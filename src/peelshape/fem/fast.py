@@ -91,52 +91,79 @@ def _p_derivative(r, c9, c3, k):
     return a9 * r ** (-n9) + a3 * r ** (-n3)
 
 
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def _thick_point(y, c, s, H, W, c9, c3):
+    """phi and its (y, theta) derivatives, thick-section law."""
+    r1 = y - 0.5 * H * c
+    p, dp, g = _edge(r1, c9, c3)
+    ic = 1.0 / c
+    hs = 0.5 * H * s
+    phi = W * g * ic
+    py = -W * p * ic
+    pt = W * (-p * hs * ic + g * s * ic * ic)
+    pyy = -W * dp * ic
+    pyt = W * (-dp * hs * ic - p * s * ic * ic)
+    ptt = W * (-dp * hs * hs * ic - 0.5 * H * p - 2.0 * p * hs * s * ic * ic
+               + g * (c * c + 2.0 * s * s) * ic * ic * ic)
+    return phi, py, pt, pyy, pyt, ptt
+
+
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def _exact_closed(y, h, c9, c3):
+    """Section moments of the exact law (g and its y, h derivatives), closed form: divides
+    by h, so for |h| >= _SERIES_SWITCH y only."""
+    p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
+    p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
+    ih = 1.0 / h
+    g = (g1 - g2) * ih
+    gy = (p2 - p1) * ih
+    gyy = (dp2 - dp1) * ih
+    gh = (0.5 * (p1 + p2) - g) * ih
+    gyh = (0.5 * (dp1 + dp2) - gy) * ih
+    ghh = (0.25 * (dp2 - dp1) - 2.0 * gh) * ih
+    return g, gy, gyy, gh, gyh, ghh
+
+
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def line_potential(y, c, s, H, W, c9, c3, law):
-    """phi and its (y, theta) derivatives at one point (cf. physics.adhesion)."""
-    if law == THICK:
-        r1 = y - 0.5 * H * c
-        p, dp, g = _edge(r1, c9, c3)
-        ic = 1.0 / c
-        hs = 0.5 * H * s
-        phi = W * g * ic
-        py = -W * p * ic
-        pt = W * (-p * hs * ic + g * s * ic * ic)
-        pyy = -W * dp * ic
-        pyt = W * (-dp * hs * ic - p * s * ic * ic)
-        ptt = W * (-dp * hs * hs * ic - 0.5 * H * p - 2.0 * p * hs * s * ic * ic
-                   + g * (c * c + 2.0 * s * s) * ic * ic * ic)
-        return phi, py, pt, pyy, pyt, ptt
-    h = H * c
-    if abs(h) < _SERIES_SWITCH * y:
-        q0 = _p_derivative(y, c9, c3, 0)
-        q1 = _p_derivative(y, c9, c3, 1)
-        q2 = _p_derivative(y, c9, c3, 2)
-        q3 = _p_derivative(y, c9, c3, 3)
-        q4 = _p_derivative(y, c9, c3, 4)
-        q5 = _p_derivative(y, c9, c3, 5)
-        q6 = _p_derivative(y, c9, c3, 6)
-        h2 = h * h
-        g = q0 + q2 * h2 / 24.0 + q4 * h2 * h2 / 1920.0
-        gy = q1 + q3 * h2 / 24.0 + q5 * h2 * h2 / 1920.0
-        gyy = q2 + q4 * h2 / 24.0 + q6 * h2 * h2 / 1920.0
-        gh = q2 * h / 12.0 + q4 * h2 * h / 480.0
-        gyh = q3 * h / 12.0 + q5 * h2 * h / 480.0
-        ghh = q2 / 12.0 + q4 * h2 / 160.0
-    else:
-        p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
-        p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
-        ih = 1.0 / h
-        g = (g1 - g2) * ih
-        gy = (p2 - p1) * ih
-        gyy = (dp2 - dp1) * ih
-        gh = (0.5 * (p1 + p2) - g) * ih
-        gyh = (0.5 * (dp1 + dp2) - gy) * ih
-        ghh = (0.25 * (dp2 - dp1) - 2.0 * gh) * ih
+def _exact_series(y, h, c9, c3):
+    """The moments of :func:`_exact_closed` by their series in h (near-horizontal sections)."""
+    q0 = _p_derivative(y, c9, c3, 0)
+    q1 = _p_derivative(y, c9, c3, 1)
+    q2 = _p_derivative(y, c9, c3, 2)
+    q3 = _p_derivative(y, c9, c3, 3)
+    q4 = _p_derivative(y, c9, c3, 4)
+    q5 = _p_derivative(y, c9, c3, 5)
+    q6 = _p_derivative(y, c9, c3, 6)
+    h2 = h * h
+    g = q0 + q2 * h2 / 24.0 + q4 * h2 * h2 / 1920.0
+    gy = q1 + q3 * h2 / 24.0 + q5 * h2 * h2 / 1920.0
+    gyy = q2 + q4 * h2 / 24.0 + q6 * h2 * h2 / 1920.0
+    gh = q2 * h / 12.0 + q4 * h2 * h / 480.0
+    gyh = q3 * h / 12.0 + q5 * h2 * h / 480.0
+    ghh = q2 / 12.0 + q4 * h2 / 160.0
+    return g, gy, gyy, gh, gyh, ghh
+
+
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W):
+    """phi and its (y, theta) derivatives from the exact law's section moments."""
     WH = W * H
     hp = -H * s
     return (WH * g, WH * gy, WH * gh * hp, WH * gyy, WH * gyh * hp,
             WH * (ghh * hp * hp - gh * H * c))
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def line_potential(y, c, s, H, W, c9, c3, law):
+    """phi and its (y, theta) derivatives at one point (cf. physics.adhesion)."""
+    if law == THICK:
+        return _thick_point(y, c, s, H, W, c9, c3)
+    h = H * c
+    if abs(h) < _SERIES_SWITCH * y:
+        g, gy, gyy, gh, gyh, ghh = _exact_series(y, h, c9, c3)
+    else:
+        g, gy, gyy, gh, gyh, ghh = _exact_closed(y, h, c9, c3)
+    return _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W)
 
 
 # sin and cos in a loop the compiler vectorises (libm's are calls): Cody-Waite reduction by
@@ -192,70 +219,33 @@ def workspace(arrays):
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def _exact_block(n, buf, c9, c3, with_tangent):
-    """The exact law (line_potential, closed form) at the ``n`` gathered points, branch-free
-    so that the loop vectorises.  Near-horizontal sections (the series branch) give
-    non-finite values here and are redone by the caller."""
+    """The exact law (closed form) at the ``n`` gathered points, branch-free so that the
+    loop vectorises (the residual-only loop computes, after inlining, only what it stores).
+    Near-horizontal sections (the series branch) give non-finite values here and are redone
+    by the caller."""
     if with_tangent:
         for j in range(n):
-            y = buf[_Y, j]
             c = buf[_C, j]
             H = buf[_H, j]
-            h = H * c
-            p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
-            p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
-            ih = 1.0 / h
-            g = (g1 - g2) * ih
-            gy = (p2 - p1) * ih
-            gyy = (dp2 - dp1) * ih
-            gh = (0.5 * (p1 + p2) - g) * ih
-            gyh = (0.5 * (dp1 + dp2) - gy) * ih
-            ghh = (0.25 * (dp2 - dp1) - 2.0 * gh) * ih
-            WH = buf[_W, j] * H
-            hp = -H * buf[_S, j]
-            buf[_PHI, j] = WH * g
-            buf[_PY, j] = WH * gy
-            buf[_PT, j] = WH * gh * hp
-            buf[_PYY, j] = WH * gyy
-            buf[_PYT, j] = WH * gyh * hp
-            buf[_PTT, j] = WH * (ghh * hp * hp - gh * H * c)
+            g, gy, gyy, gh, gyh, ghh = _exact_closed(buf[_Y, j], H * c, c9, c3)
+            (buf[_PHI, j], buf[_PY, j], buf[_PT, j], buf[_PYY, j], buf[_PYT, j],
+             buf[_PTT, j]) = _exact_point(g, gy, gyy, gh, gyh, ghh, c, buf[_S, j], H, buf[_W, j])
     else:
         for j in range(n):
-            y = buf[_Y, j]
             c = buf[_C, j]
             H = buf[_H, j]
-            h = H * c
-            p1, dp1, g1 = _edge(y - 0.5 * h, c9, c3)
-            p2, dp2, g2 = _edge(y + 0.5 * h, c9, c3)
-            ih = 1.0 / h
-            g = (g1 - g2) * ih
-            gy = (p2 - p1) * ih
-            gh = (0.5 * (p1 + p2) - g) * ih
-            WH = buf[_W, j] * H
-            hp = -H * buf[_S, j]
-            buf[_PHI, j] = WH * g
-            buf[_PY, j] = WH * gy
-            buf[_PT, j] = WH * gh * hp
+            g, gy, gyy, gh, gyh, ghh = _exact_closed(buf[_Y, j], H * c, c9, c3)
+            buf[_PHI, j], buf[_PY, j], buf[_PT, j], _, _, _ = _exact_point(
+                g, gy, gyy, gh, gyh, ghh, c, buf[_S, j], H, buf[_W, j])
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def _thick_block(n, buf, c9, c3, with_tangent):
-    """The thick-section law (line_potential) at the ``n`` gathered points, branch-free."""
+    """The thick-section law at the ``n`` gathered points, branch-free."""
     for j in range(n):
-        y = buf[_Y, j]
-        c = buf[_C, j]
-        s = buf[_S, j]
-        H = buf[_H, j]
-        W = buf[_W, j]
-        p, dp, g = _edge(y - 0.5 * H * c, c9, c3)
-        ic = 1.0 / c
-        hs = 0.5 * H * s
-        buf[_PHI, j] = W * g * ic
-        buf[_PY, j] = -W * p * ic
-        buf[_PT, j] = W * (-p * hs * ic + g * s * ic * ic)
-        buf[_PYY, j] = -W * dp * ic
-        buf[_PYT, j] = W * (-dp * hs * ic - p * s * ic * ic)
-        buf[_PTT, j] = W * (-dp * hs * hs * ic - 0.5 * H * p - 2.0 * p * hs * s * ic * ic
-                            + g * (c * c + 2.0 * s * s) * ic * ic * ic)
+        (buf[_PHI, j], buf[_PY, j], buf[_PT, j], buf[_PYY, j], buf[_PYT, j],
+         buf[_PTT, j]) = _thick_point(buf[_Y, j], buf[_C, j], buf[_S, j], buf[_H, j],
+                                      buf[_W, j], c9, c3)
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
@@ -391,57 +381,15 @@ def assemble(q, model, law, with_tangent, R, ab, work):
         R[i0 + 2] -= bb[_BM, e]
         R[i0 + 5] += bb[_BM, e]
         if with_tangent:
-            ab[i0 + 0, KV] += bb[_BK + 0, e]
-            v = bb[_BK + 1, e]
-            ab[i0 + 0, KV + 1] += v
-            ab[i0 + 1, KV - 1] += v
-            v = bb[_BK + 2, e]
-            ab[i0 + 0, KV + 2] += v
-            ab[i0 + 2, KV - 2] += v
-            v = bb[_BK + 3, e]
-            ab[i0 + 0, KV + 3] += v
-            ab[i0 + 3, KV - 3] += v
-            v = bb[_BK + 4, e]
-            ab[i0 + 0, KV + 4] += v
-            ab[i0 + 4, KV - 4] += v
-            v = bb[_BK + 5, e]
-            ab[i0 + 0, KV + 5] += v
-            ab[i0 + 5, KV - 5] += v
-            ab[i0 + 1, KV] += bb[_BK + 6, e]
-            v = bb[_BK + 7, e]
-            ab[i0 + 1, KV + 1] += v
-            ab[i0 + 2, KV - 1] += v
-            v = bb[_BK + 8, e]
-            ab[i0 + 1, KV + 2] += v
-            ab[i0 + 3, KV - 2] += v
-            v = bb[_BK + 9, e]
-            ab[i0 + 1, KV + 3] += v
-            ab[i0 + 4, KV - 3] += v
-            v = bb[_BK + 10, e]
-            ab[i0 + 1, KV + 4] += v
-            ab[i0 + 5, KV - 4] += v
-            ab[i0 + 2, KV] += bb[_BK + 11, e]
-            v = bb[_BK + 12, e]
-            ab[i0 + 2, KV + 1] += v
-            ab[i0 + 3, KV - 1] += v
-            v = bb[_BK + 13, e]
-            ab[i0 + 2, KV + 2] += v
-            ab[i0 + 4, KV - 2] += v
-            v = bb[_BK + 14, e]
-            ab[i0 + 2, KV + 3] += v
-            ab[i0 + 5, KV - 3] += v
-            ab[i0 + 3, KV] += bb[_BK + 15, e]
-            v = bb[_BK + 16, e]
-            ab[i0 + 3, KV + 1] += v
-            ab[i0 + 4, KV - 1] += v
-            v = bb[_BK + 17, e]
-            ab[i0 + 3, KV + 2] += v
-            ab[i0 + 5, KV - 2] += v
-            ab[i0 + 4, KV] += bb[_BK + 18, e]
-            v = bb[_BK + 19, e]
-            ab[i0 + 4, KV + 1] += v
-            ab[i0 + 5, KV - 1] += v
-            ab[i0 + 5, KV] += bb[_BK + 20, e]
+            r = _BK                 # the element tangent, upper triangle row by row
+            for k in range(6):
+                ab[i0 + k, KV] += bb[r, e]
+                r += 1
+                for j in range(k + 1, 6):
+                    v = bb[r, e]
+                    ab[i0 + k, KV + j - k] += v
+                    ab[i0 + j, KV + k - j] += v
+                    r += 1
     # Adhesion in three passes: gather the points within reach (scalar), their sines and
     # cosines and the law at all of them in branch-free loops (which the compiler vectorises),
     # then the rare cases (near-horizontal sections, cut-off window), the contact-force
