@@ -8,6 +8,11 @@ Band storage (the ``gbtrf`` layout transposed, so that a column is contiguous in
 5 sub- and 5 super-diagonals): ``A[i, j]`` sits at ``ab[j, KV + i - j]`` with ``KV = 10``,
 shape ``(ndof, 16)``; entries 0..4 of each column take the fill-in of the pivoted LU.
 
+Symmetric storage (for the symmetric tangent of the potential contact forces): only the
+diagonal and the lower band, ``A[i, j]`` (``i >= j``) at ``sb[j, i - j]``, shape
+``(ndof, KL + 1)``.  At 603 x 6 doubles it fits the L1 cache, where the general band does not.
+Every kernel that takes a band tells the two apart by its shape (:func:`diag_col`).
+
 The model is passed as a tuple of arrays (see :func:`model_arrays`) and the law as a tuple
 of floats, so every kernel is a plain function of arrays (cached compilation).
 """
@@ -29,11 +34,26 @@ _FM = False
 KL = 5
 KV = 10                 # row of the diagonal
 NROWS = 16              # 2 KL + KU + 1
+NSYM = KL + 1           # columns of the symmetric storage
 EXACT, THICK = 0, 1
 POTENTIAL, NO_MOMENT, LEVER_ARM = 0, 1, 2
 LAW_CODES = {"exact": EXACT, "thick": THICK}
 MODE_CODES = {"potential": POTENTIAL, "no_moment": NO_MOMENT, "lever_arm": LEVER_ARM}
 _SERIES_SWITCH = 1e-2   # as physics.adhesion
+
+
+@njit(cache=True, inline="always")
+def diag_col(ab):
+    """Where the diagonal sits in a band array: 0 in symmetric storage, KV in general."""
+    return 0 if ab.shape[1] == NSYM else KV
+
+
+@njit(cache=True, inline="always")
+def entry(ab, i, j):
+    """``A[i, j]`` of a band array in either storage (``|i - j| <= KL``)."""
+    if ab.shape[1] == NSYM:
+        return ab[j, i - j] if i >= j else ab[i, j - i]
+    return ab[j, KV + i - j]
 
 
 def model_arrays(model):
@@ -338,20 +358,24 @@ def _beam_block(q, length, stiff, ref, bb, with_tangent):
 
 
 @njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
-def _scatter4(ab, K4, i0):
-    """Add the (y, theta) block of both nodes of the element starting at dof i0."""
+def _scatter4(ab, K4, i0, off, sym):
+    """Add the (y, theta) block of both nodes of the element starting at dof i0 (its lower
+    triangle only in symmetric storage)."""
     for a in range(4):
         ra = i0 + 1 + (a // 2) * 3 + (a % 2)
         for b in range(4):
             cb = i0 + 1 + (b // 2) * 3 + (b % 2)
-            ab[cb, KV + ra - cb] += K4[a, b]
+            if ra >= cb or not sym:
+                ab[cb, off + ra - cb] += K4[a, b]
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def assemble(q, model, law, with_tangent, R, ab, work):
     """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
 
-    ``work`` is the work space of :func:`workspace`.  Returns ``(Pi_int, Pi_adh)``.
+    ``ab`` in general or, for the potential contact forces only, symmetric storage (its
+    shape tells).  ``work`` is the work space of :func:`workspace`.  Returns
+    ``(Pi_int, Pi_adh)``.
     """
     K4, bb, idx, buf = work
     length, stiff, ref, pe, Na, Nb, wt, pH, pW = model
@@ -360,11 +384,14 @@ def assemble(q, model, law, with_tangent, R, ab, work):
     mode = int(modef)
     ndof = q.shape[0]
     n_el = length.shape[0]
+    sym = ab.shape[1] == NSYM
+    off = diag_col(ab)
     for i in range(ndof):
         R[i] = 0.0
     if with_tangent:
+        lo = off if sym else off - KL
         for j in range(ndof):
-            for r in range(KV - KL, KV + KL + 1):
+            for r in range(lo, off + KL + 1):
                 ab[j, r] = 0.0
     # Beam: sines and cosines (vectorised), the element terms (_beam_block), then the
     # scatter in the order of the element loop.
@@ -383,12 +410,13 @@ def assemble(q, model, law, with_tangent, R, ab, work):
         if with_tangent:
             r = _BK                 # the element tangent, upper triangle row by row
             for k in range(6):
-                ab[i0 + k, KV] += bb[r, e]
+                ab[i0 + k, off] += bb[r, e]
                 r += 1
                 for j in range(k + 1, 6):
                     v = bb[r, e]
-                    ab[i0 + k, KV + j - k] += v
-                    ab[i0 + j, KV + k - j] += v
+                    ab[i0 + k, off + j - k] += v
+                    if not sym:
+                        ab[i0 + j, off + k - j] += v
                     r += 1
     # Adhesion in three passes: gather the points within reach (scalar), their sines and
     # cosines and the law at all of them in branch-free loops (which the compiler vectorises),
@@ -477,7 +505,7 @@ def assemble(q, model, law, with_tangent, R, ab, work):
             # local block over (y_a, t_a, y_b, t_b); points of an element are consecutive
             if e != e_open:
                 if e_open >= 0:
-                    _scatter4(ab, K4, 3 * e_open)
+                    _scatter4(ab, K4, 3 * e_open, off, sym)
                 e_open = e
                 for a in range(4):
                     for b in range(4):
@@ -491,25 +519,29 @@ def assemble(q, model, law, with_tangent, R, ab, work):
                     K4[2 * a + 1, 2 * b] += f * kty
                     K4[2 * a + 1, 2 * b + 1] += f * ktt
     if with_tangent and e_open >= 0:
-        _scatter4(ab, K4, 3 * e_open)
+        _scatter4(ab, K4, 3 * e_open, off, sym)
     return e_int, e_adh
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def apply_dirichlet(ab, fixed):
-    """Identity rows and columns for the ``fixed`` dofs (in place)."""
+    """Identity rows and columns for the ``fixed`` dofs (in place, either storage)."""
     n = ab.shape[0]
+    off = diag_col(ab)
+    sym = ab.shape[1] == NSYM
     for j in fixed:
-        for r in range(NROWS):
+        for r in range(ab.shape[1]):
             ab[j, r] = 0.0
-        for c in range(max(0, j - KL), min(n, j + KL + 1)):
-            ab[c, KV + j - c] = 0.0
-        ab[j, KV] = 1.0
+        # row j: left of the diagonal only in symmetric storage
+        for c in range(max(0, j - KL), j if sym else min(n, j + KL + 1)):
+            ab[c, off + j - c] = 0.0
+        ab[j, off] = 1.0
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def ldlt_factor(ab):
-    """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band).
+    """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band;
+    either storage).
 
     Only for positive definite matrices, where it is as stable as Cholesky: returns False on
     the first pivot that is not positive and finite (an indefinite matrix, e.g. past a fold
@@ -518,28 +550,44 @@ def ldlt_factor(ab):
     last KL columns the general ones.
     """
     n = ab.shape[0]
+    o = diag_col(ab)
     for j in range(n):
-        dj = ab[j, KV]
+        dj = ab[j, o]
         if not (dj > 0.0 and math.isfinite(dj)):
             return False
         inv = 1.0 / dj
         if j + KL < n:
             # right-looking update of the trailing block with the unscaled column j
             for k in range(1, KL + 1):
-                tk = ab[j, KV + k] * inv
+                tk = ab[j, o + k] * inv
                 for i in range(k, KL + 1):
-                    ab[j + k, KV + i - k] -= ab[j, KV + i] * tk
+                    ab[j + k, o + i - k] -= ab[j, o + i] * tk
             for i in range(1, KL + 1):
-                ab[j, KV + i] *= inv
+                ab[j, o + i] *= inv
         else:
             m = n - 1 - j
             for k in range(1, m + 1):
-                tk = ab[j, KV + k] * inv
+                tk = ab[j, o + k] * inv
                 for i in range(k, m + 1):
-                    ab[j + k, KV + i - k] -= ab[j, KV + i] * tk
+                    ab[j + k, o + i - k] -= ab[j, o + i] * tk
             for i in range(1, m + 1):
-                ab[j, KV + i] *= inv
+                ab[j, o + i] *= inv
     return True
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def expand_symmetric(sb, ab):
+    """The general band ``ab`` of the matrix held in symmetric storage ``sb`` (the fill-in
+    entries 0..KL-1 are left to :func:`lu_factor`)."""
+    n = sb.shape[0]
+    for j in range(n):
+        for r in range(KV - KL, KV):
+            ab[j, r] = 0.0
+        for i in range(NSYM):
+            ab[j, KV + i] = sb[j, i]
+    for j in range(n):
+        for i in range(1, min(KL, n - 1 - j) + 1):
+            ab[j + i, KV - i] = sb[j, i]
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
@@ -550,21 +598,22 @@ def ldlt_subst(ab, b):
     the unknown just computed (the chain of dependent operations is one term per row).
     """
     n = ab.shape[0]
+    o = diag_col(ab)
     for j in range(n):                      # L z = b
         bj = b[j]
         for i in range(1, min(KL, n - 1 - j) + 1):
-            b[j + i] -= ab[j, KV + i] * bj
+            b[j + i] -= ab[j, o + i] * bj
     for j in range(n):                      # D
-        b[j] /= ab[j, KV]
+        b[j] /= ab[j, o]
     for j in range(n - 1, n - 1 - KL, -1):  # L^T x = z: last KL rows
         v = b[j]
         for i in range(n - 1 - j, 0, -1):
-            v -= ab[j, KV + i] * b[j + i]
+            v -= ab[j, o + i] * b[j + i]
         b[j] = v
     for j in range(n - 1 - KL, -1, -1):     # interior rows
-        b[j] = (b[j] - ab[j, KV + 5] * b[j + 5] - ab[j, KV + 4] * b[j + 4]
-                - ab[j, KV + 3] * b[j + 3] - ab[j, KV + 2] * b[j + 2]
-                - ab[j, KV + 1] * b[j + 1])
+        b[j] = (b[j] - ab[j, o + 5] * b[j + 5] - ab[j, o + 4] * b[j + 4]
+                - ab[j, o + 3] * b[j + 3] - ab[j, o + 2] * b[j + 2]
+                - ab[j, o + 1] * b[j + 1])
     return math.isfinite(b[0]) and math.isfinite(b[n - 1])
 
 

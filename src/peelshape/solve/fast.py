@@ -47,8 +47,9 @@ _FM = False
 # error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
 # treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
-from ..fem.fast import (KL, KV, NROWS, THICK, apply_dirichlet, assemble, ldlt_factor, ldlt_subst,
-                        lu_factor, lu_subst, workspace)
+from ..fem.fast import (NROWS, NSYM, THICK, apply_dirichlet, assemble, diag_col, entry,
+                        expand_symmetric, ldlt_factor, ldlt_subst, lu_factor, lu_subst,
+                        workspace)
 from .path import (CHORD_CONTRACTION, FLOW_DECREASE, FLOW_INCREASE, FLOW_START, RELAX_DECREASE,
                    RELAX_INCREASE, RELAX_MIN, RELAX_START, PathRecord, path_maxima)
 
@@ -82,31 +83,31 @@ def _admissible(q, model, law, gap_min):
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def _factor(ab, fixed, ipiv, abw, symmetric):
-    """Factor the tangent ``ab`` with Dirichlet rows in place: LDL^T when symmetric and
-    positive definite, pivoted LU otherwise.  Returns 1 (LDL^T), 2 (LU) or 0 (singular)."""
+def _factor(ab, fixed, ipiv, abw, ag):
+    """Factor the tangent ``ab`` with Dirichlet rows in place.
+
+    In symmetric storage: LDL^T when positive definite; otherwise the pivoted LU of its
+    general band, built in ``ag`` from the copy ``abw`` taken before.  In general storage:
+    the pivoted LU.  Returns 1 (LDL^T of ab), 2 (LU of ab), 3 (LU of ag) or 0 (singular)."""
     apply_dirichlet(ab, fixed)
-    if symmetric:
-        # LDL^T writes only the diagonal and the lower half of the band: keep those
-        n = ab.shape[0]
-        for j in range(n):
-            for r in range(KV, KV + KL + 1):
-                abw[j, r] = ab[j, r]
+    if ab.shape[1] == NSYM:
+        abw[:, :] = ab
         if ldlt_factor(ab):
             return 1
-        for j in range(n):
-            for r in range(KV, KV + KL + 1):
-                ab[j, r] = abw[j, r]
+        expand_symmetric(abw, ag)
+        return 3 if lu_factor(ag, ipiv) else 0
     return 2 if lu_factor(ab, ipiv) else 0
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def _subst(ab, b, ipiv, kind):
+def _subst(ab, ag, b, ipiv, kind):
     """Solve with the factors of :func:`_factor` (``b`` overwritten)."""
     if kind == 1:
         return ldlt_subst(ab, b)
     if kind == 2:
         return lu_subst(ab, b, ipiv)
+    if kind == 3:
+        return lu_subst(ag, b, ipiv)
     return False
 
 
@@ -152,7 +153,7 @@ def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, 
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newton,
+def _newton(q, model, law, fixed, free, tol, max_it, gap_min, n_newton,
             max_newton, W):
     """Newton at fixed prescribed dofs from ``q`` (updated in place), as PeelDriver._newton:
     chord steps with the last factorization while the residual contracts by
@@ -162,7 +163,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
     ``W`` is the work-space tuple of :func:`_peel`.  Returns ``(ok, iterations, Pi_int,
     Pi_adh, n_newton)``; on success ``W.R`` holds the residual at the converged ``q``.
     """
-    R, ab, rhs, trial, ipiv, abw, bw, AW = W
+    R, ab, rhs, trial, ipiv, abw, ag, AW = W
     ndof = q.shape[0]
     e_int = 0.0
     e_adh = 0.0
@@ -185,13 +186,13 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
         if not chord or res > CHORD_CONTRACTION * prev:
             if chord:
                 assemble(q, model, law, True, R, ab, AW)
-            kind = _factor(ab, fixed, ipiv, abw, symmetric)
+            kind = _factor(ab, fixed, ipiv, abw, ag)
             if kind == 0:
                 return False, it + 1, e_int, e_adh, n_newton
         prev = res
         for i in range(ndof):
             rhs[i] = -R[i] if free[i] else 0.0
-        if not _subst(ab, rhs, ipiv, kind):
+        if not _subst(ab, ag, rhs, ipiv, kind):
             return False, it + 1, e_int, e_adh, n_newton
         if not _guarded(q, rhs, trial, model, law, gap_min):
             return False, it + 1, e_int, e_adh, n_newton
@@ -200,20 +201,20 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, symmetric, n_newto
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def _tangent_predictor(q, du, out, model, law, fixed, symmetric, gap_min, W):
+def _tangent_predictor(q, du, out, model, law, fixed, gap_min, W):
     """``out = q + du v`` guarded, ``v`` the response to a unit lift through the tangent."""
-    R, ab, rhs, trial, ipiv, abw, bw, AW = W
+    R, ab, rhs, trial, ipiv, abw, ag, AW = W
     ndof = q.shape[0]
     assemble(q, model, law, True, R, ab, AW)
     for i in range(ndof):
         rhs[i] = 0.0
     for i in range(max(0, PRESCRIBED - 5), min(ndof, PRESCRIBED + 6)):
-        rhs[i] = -ab[PRESCRIBED, KV + i - PRESCRIBED]
+        rhs[i] = -entry(ab, i, PRESCRIBED)
     for j in fixed:
         rhs[j] = 0.0
     rhs[PRESCRIBED] = 1.0
-    kind = _factor(ab, fixed, ipiv, abw, symmetric)
-    if kind == 0 or not _subst(ab, rhs, ipiv, kind):
+    kind = _factor(ab, fixed, ipiv, abw, ag)
+    if kind == 0 or not _subst(ab, ag, rhs, ipiv, kind):
         return False
     for i in range(ndof):
         rhs[i] *= du
@@ -226,8 +227,9 @@ def _relax_start(qn, model, law, Dg, W):
     tangent's diagonal, PeelDriver._relax_start).  Returns ``(Pi_int, Pi_adh)``."""
     R, ab, AW = W[0], W[1], W[7]
     e_int, e_adh = assemble(qn, model, law, True, R, ab, AW)
+    o = diag_col(ab)
     for i in range(qn.shape[0]):
-        Dg[i] = abs(ab[i, KV])
+        Dg[i] = abs(ab[i, o])
         if Dg[i] == 0.0:
             Dg[i] = 1.0
     return e_int, e_adh
@@ -235,14 +237,15 @@ def _relax_start(qn, model, law, Dg, W):
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
-                   n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, symmetric=True):
+                   n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W):
     # acceptance as path._descends: energy down, or unchanged to round-off with the
     # residual down
     """PeelDriver._relax_descent: damped-Newton descent of the total energy from ``qn``
     (updated in place).  Returns ``(done, have_state, Pi_int, Pi_adh, n_newton, n_relax)``;
     ``W.R`` holds the residual at the returned ``qn``."""
-    R, ab, rhs, trial, ipiv, abw, bw, AW = W
+    R, ab, rhs, trial, ipiv, abw, ag, AW = W
     ndof = qn.shape[0]
+    o = diag_col(ab)
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
     e_int, e_adh = _relax_start(qn, model, law, Dg, W)
@@ -262,10 +265,10 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
         R_acc[:] = R
         for i in range(ndof):
             rhs[i] = -R[i] if free[i] else 0.0
-            ab[i, KV] += c * Dg[i]
+            ab[i, o] += c * Dg[i]
         accepted = False
-        kind = _factor(ab, fixed, ipiv, abw, symmetric)
-        if kind != 0 and _subst(ab, rhs, ipiv, kind):
+        kind = _factor(ab, fixed, ipiv, abw, ag)
+        if kind != 0 and _subst(ab, ag, rhs, ipiv, kind):
             if _guarded(qn, rhs, trial, model, law, gap_min):
                 et_int, et_adh = assemble(trial, model, law, True, R, ab, AW)
                 m = et_int + et_adh
@@ -290,7 +293,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
     place), for the non-conservative force modes.  Same returns as :func:`_relax_descent`.
     ``q_old`` and ``R_acc`` are work arrays."""
-    R, ab, rhs, trial, ipiv, abw, bw, AW = W
+    R, ab, rhs, trial, ipiv, abw, ag, AW = W
     ndof = qn.shape[0]
     if not _admissible(qn, model, law, gap_min):
         return False, False, 0.0, 0.0, n_newton, n_relax
@@ -325,10 +328,11 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
             used += 1
             if n_newton > max_newton:
                 return False, True, e_int, e_adh, n_newton, n_relax
+            o = diag_col(ab)
             for i in range(ndof):
-                ab[i, KV] += c * Dg[i]
-            kind = _factor(ab, fixed, ipiv, abw, False)
-            if kind == 0 or not _subst(ab, rhs, ipiv, kind):
+                ab[i, o] += c * Dg[i]
+            kind = _factor(ab, fixed, ipiv, abw, ag)
+            if kind == 0 or not _subst(ab, ag, rhs, ipiv, kind):
                 break
             if not _guarded(qn, rhs, trial, model, law, gap_min):
                 break
@@ -378,11 +382,14 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     n_pts = iopt[5]
     hist_q = np.empty((n_pts, ndof))
     hist_u = np.empty(n_pts)
-    ab_acc = np.empty((ndof, NROWS))
+    # the tangent in symmetric storage for the potential forces (LDL^T, with a general band
+    # for the LU fallback), in general storage otherwise
+    nb = NSYM if symmetric else NROWS
+    ab_acc = np.empty((ndof, nb))
     R_acc = np.empty(ndof)
-    W = (np.empty(ndof), np.empty((ndof, NROWS)), np.empty(ndof), np.empty(ndof),
-         np.empty(ndof, np.int64), np.empty((ndof, NROWS)), np.empty(ndof),
-         workspace(model))
+    W = (np.empty(ndof), np.empty((ndof, nb)), np.empty(ndof), np.empty(ndof),
+         np.empty(ndof, np.int64), np.empty((ndof, nb)),
+         np.empty((ndof if symmetric else 1, NROWS)), workspace(model))
     R, ab, rhs, trial = W[0], W[1], W[2], W[3]
     n_rec = 0
     n_steps = 0
@@ -396,7 +403,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     thresh = detach * contact_energy
 
     ok, it, e_int, e_adh, n_newton = _newton(q, model, law, fixed, free, tol, max_it,
-                                             gap_min, symmetric, n_newton, max_newton, W)
+                                             gap_min, n_newton, max_newton, W)
     if not ok:
         counters[0] = n_rec
         counters[3] = n_newton
@@ -435,7 +442,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             if n_newton > max_newton:
                 status = FAIL_NEWTON
                 break
-            have = _tangent_predictor(q, du, qn, model, law, fixed, symmetric, gap_min, W)
+            have = _tangent_predictor(q, du, qn, model, law, fixed, gap_min, W)
         if have:
             qn[PRESCRIBED] = q_ref[PRESCRIBED] + u_new
             if not _admissible(qn, model, law, gap_min):
@@ -445,8 +452,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         ok = False
         if have:
             ok, it, e_int, e_adh, n_newton = _newton(qn, model, law, fixed, free, tol,
-                                                     max_it, gap_min, symmetric, n_newton,
-                                                     max_newton, W)
+                                                     max_it, gap_min, n_newton, max_newton,
+                                                     W)
             if n_newton > max_newton:
                 status = FAIL_NEWTON
                 break
