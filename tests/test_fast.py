@@ -82,6 +82,72 @@ def test_near_horizontal_sections_take_the_series_branch(mode):
     assert np.all(np.isfinite(ab[:, fast.KV - fast.KL:fast.KV + fast.KL + 1]))  # the band
 
 
+@pytest.mark.parametrize("law", ["exact", "thick"])
+def test_symmetric_storage_holds_the_lower_band_bit_for_bit(law):
+    """Potential forces: the tangent in symmetric storage is the general band's lower half,
+    exactly (the same additions in the same order), Dirichlet rows included."""
+    rng = np.random.default_rng(7)
+    model = StripModel(np.linspace(0, L, 41), lambda S: 25.0 + 0.05 * (S - 100.0),
+                       lambda S: 150.0 + 0.3 * (S - 100.0), contact_start=93.0,
+                       section_law=law, contact_forces="potential", cutoff=4.0)
+    arrays, params = fast.model_arrays(model), fast.law_parameters(model)
+    n = model.ndof
+    R, R2 = np.empty(n), np.empty(n)
+    ab, sb = np.empty((n, fast.NROWS)), np.empty((n, fast.NSYM))
+    work = fast.workspace(arrays)
+    fixed = np.array([0, 1, 2, n - 2])
+    for _ in range(4):
+        q = model.q_ref.copy()
+        q[1::3] += rng.uniform(0.0, 4.0, model.n_nodes)
+        q[2::3] += rng.normal(0, 0.05, model.n_nodes)
+        e1 = fast.assemble(q, arrays, params, True, R, ab, work)
+        e2 = fast.assemble(q, arrays, params, True, R2, sb, work)
+        assert e1 == e2 and np.array_equal(R, R2)
+        K = _fast_dense(ab)
+        assert np.array_equal(K, K.T)
+        for A in (ab, sb):
+            fast.apply_dirichlet(A, fixed)
+        for j in range(n):
+            for i in range(fast.NSYM):
+                assert sb[j, i] == (ab[j, fast.KV + i] if j + i < n else 0.0)
+        # and back: the general band rebuilt from the symmetric storage
+        ag = np.full((n, fast.NROWS), np.nan)
+        fast.expand_symmetric(sb, ag)
+        band = slice(fast.KV - fast.KL, fast.KV + fast.KL + 1)
+        assert np.array_equal(ag[:, band], ab[:, band])
+
+
+def test_indefinite_symmetric_tangent_falls_back_to_lu():
+    """_factor in symmetric storage: LDL^T on a positive definite matrix (kind 1), and on an
+    indefinite one the pivoted LU of the rebuilt general band (kind 3); both solve."""
+    from peelshape.solve import fast as driver
+    rng = np.random.default_rng(9)
+    n = 50
+    for shift, kind in ((8.0, 1), (-0.3, 3)):
+        K = np.zeros((n, n))
+        for d in range(1, BANDWIDTH + 1):
+            v = rng.normal(size=n - d)
+            K += np.diag(v, d) + np.diag(v, -d)
+        K += np.diag(np.full(n, shift) + rng.uniform(0, 0.1, n))
+        fixed = np.array([0, 1])
+        K[fixed, :] = 0.0
+        K[:, fixed] = 0.0
+        K[fixed, fixed] = 1.0
+        assert (np.linalg.eigvalsh(K).min() > 0) == (kind == 1)
+        sb = np.zeros((n, fast.NSYM))
+        for j in range(n):
+            for i in range(min(fast.NSYM, n - j)):
+                sb[j, i] = K[j + i, j]
+        abw, ag, ipiv = np.empty_like(sb), np.empty((n, fast.NROWS)), np.empty(n, np.int64)
+        got = driver._factor(sb, fixed, ipiv, abw, ag)
+        assert got == kind
+        b = rng.normal(size=n)
+        b[fixed] = 0.0
+        x = b.copy()
+        assert driver._subst(sb, ag, x, ipiv, got)
+        np.testing.assert_allclose(x, np.linalg.solve(K, b), rtol=1e-9, atol=1e-11)
+
+
 @pytest.mark.parametrize("symmetric", [True, False])
 def test_band_solvers(symmetric):
     rng = np.random.default_rng(3)

@@ -224,17 +224,33 @@ NBUF = 12
 # rows of the beam work buffer: cos, sin, energy, residual (6), moment term, element
 # tangent (21, upper triangle row by row), rotation
 _BC, _BS, _BE, _BR, _BM, _BK, _BT = 0, 1, 2, 3, 9, 10, 31
-NBEAM = 32
+# ... and the block's inputs, gathered into rows: the differences of x, y and theta over
+# the element, its length, stiffnesses (EA, GA, EI) and reference strains
+_BQX, _BQY, _BQK, _BL, _BEA, _BGA, _BEI, _BF0, _BF1, _BF2 = range(32, 42)
+# ... and its intermediate rows: 1 / length, strains, stresses, strains minus reference
+_BIL, _BEPS, _BGAM, _BN, _BQ, _BDE, _BDG, _BDK = range(42, 50)
+NBEAM = 50
 
 
 @njit(cache=True)
 def workspace(arrays):
-    """Work space of :func:`assemble` for the model arrays of :func:`model_arrays`:
+    """Work space of :func:`assemble` for the model arrays of :func:`model_arrays` (it holds
+    their beam rows: use it with these arrays only):
     ``(K4 (4, 4): one element's adhesion block, bb (NBEAM, n_el): the element terms,
     idx (m,): points within reach, buf (NBUF, m): their inputs and law values)``."""
     m = max(1, arrays[3].shape[0])
-    return (np.empty((4, 4)), np.empty((NBEAM, arrays[0].shape[0])), np.empty(m, np.int64),
-            np.empty((NBUF, m)))
+    length, stiff, ref = arrays[0], arrays[1], arrays[2]
+    n_el = length.shape[0]
+    bb = np.empty((NBEAM, n_el))
+    for e in range(n_el):       # the model's rows of the beam block, fixed for a peel
+        bb[_BL, e] = length[e]
+        bb[_BEA, e] = stiff[e, 0]
+        bb[_BGA, e] = stiff[e, 1]
+        bb[_BEI, e] = stiff[e, 2]
+        bb[_BF0, e] = ref[e, 0]
+        bb[_BF1, e] = ref[e, 1]
+        bb[_BF2, e] = ref[e, 2]
+    return np.empty((4, 4)), bb, np.empty(m, np.int64), np.empty((NBUF, m))
 
 
 @njit(cache=True, fastmath=_FM, error_model="numpy")
@@ -268,93 +284,116 @@ def _thick_block(n, buf, c9, c3, with_tangent):
                                       buf[_W, j], c9, c3)
 
 
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def _beam_tangent(bb, e):
+    """The element tangent of element ``e`` from its rows in ``bb`` (material, bending and
+    geometric parts; the 21 entries of the upper triangle, row by row)."""
+    l = bb[_BL, e]
+    il = bb[_BIL, e]
+    c = bb[_BC, e]
+    s = bb[_BS, e]
+    eps = bb[_BEPS, e]
+    gam = bb[_BGAM, e]
+    N = bb[_BN, e]
+    Q = bb[_BQ, e]
+    EA = bb[_BEA, e]
+    GA = bb[_BGA, e]
+    be0 = -c * il
+    be1 = -s * il
+    be2 = 0.5 * gam
+    be3 = c * il
+    be4 = s * il
+    be5 = 0.5 * gam
+    bg0 = s * il
+    bg1 = -c * il
+    bg2 = -0.5 * (1.0 + eps)
+    bg3 = -s * il
+    bg4 = c * il
+    bg5 = -0.5 * (1.0 + eps)
+    lgx = l * (-0.5 * il * (N * s + Q * c))
+    lgy = l * (0.5 * il * (N * c - Q * s))
+    lgt = l * (0.25 * (-N * (1.0 + eps) - Q * gam))
+    kb = bb[_BEI, e] * il
+    lb0 = l * EA * be0
+    lg0 = l * GA * bg0
+    lb1 = l * EA * be1
+    lg1 = l * GA * bg1
+    lb2 = l * EA * be2
+    lg2 = l * GA * bg2
+    lb3 = l * EA * be3
+    lg3 = l * GA * bg3
+    lb4 = l * EA * be4
+    lg4 = l * GA * bg4
+    lb5 = l * EA * be5
+    lg5 = l * GA * bg5
+    return (lb0 * be0 + lg0 * bg0, lb0 * be1 + lg0 * bg1, lb0 * be2 + lg0 * bg2 - lgx,
+            lb0 * be3 + lg0 * bg3, lb0 * be4 + lg0 * bg4, lb0 * be5 + lg0 * bg5 - lgx,
+            lb1 * be1 + lg1 * bg1, lb1 * be2 + lg1 * bg2 - lgy, lb1 * be3 + lg1 * bg3,
+            lb1 * be4 + lg1 * bg4, lb1 * be5 + lg1 * bg5 - lgy,
+            lb2 * be2 + lg2 * bg2 + kb + lgt, lb2 * be3 + lg2 * bg3 + lgx,
+            lb2 * be4 + lg2 * bg4 + lgy, lb2 * be5 + lg2 * bg5 - kb + lgt,
+            lb3 * be3 + lg3 * bg3, lb3 * be4 + lg3 * bg4, lb3 * be5 + lg3 * bg5 + lgx,
+            lb4 * be4 + lg4 * bg4, lb4 * be5 + lg4 * bg5 + lgy,
+            lb5 * be5 + lg5 * bg5 + kb + lgt)
+
+
 @njit(cache=True, fastmath=_FM, error_model="numpy")
-def _beam_block(q, length, stiff, ref, bb, with_tangent):
-    """Per-element beam terms into ``bb`` (rows _B*): energy, residual rows and the element
-    tangent (material, bending and geometric parts; upper triangle).  One loop without
-    calls; the sines and cosines of the element rotations come in rows _BC, _BS.  (LLVM does
-    not vectorise it -- scalar code in its assembly -- and it measured neither faster nor
-    slower than the former fused loop.)"""
-    n_el = length.shape[0]
-    for e in range(n_el):
-        i0 = 3 * e
-        l = length[e]
+def _beam_block(n_el, bb, with_tangent):
+    """Per-element beam terms into ``bb`` (rows _B*): energy, residual rows 0..2 (rows 3..5
+    are -row 0, -row 1, row 2, exactly), the moment term and the element tangent (upper
+    triangle), from the inputs gathered into rows _BQX.._BF2 and the sines and cosines in
+    rows _BC, _BS.  Several loops, each reading and writing few rows: LLVM vectorises a loop
+    only while it stores to at most ~9 distinct rows (measured on small loops), and one
+    fused loop (28 stored rows) stayed scalar code."""
+    for e in range(n_el):                   # strains
+        l = bb[_BL, e]
         il = 1.0 / l
-        dx = (q[i0 + 3] - q[i0]) * il
-        dy = (q[i0 + 4] - q[i0 + 1]) * il
+        dx = bb[_BQX, e] * il
+        dy = bb[_BQY, e] * il
         c = bb[_BC, e]
         s = bb[_BS, e]
         eps = dx * c + dy * s - 1.0
         gam = -dx * s + dy * c
-        kap = (q[i0 + 5] - q[i0 + 2]) * il
-        de = eps - ref[e, 0]
-        dg = gam - ref[e, 1]
-        dk = kap - ref[e, 2]
-        EA = stiff[e, 0]
-        GA = stiff[e, 1]
-        EI = stiff[e, 2]
-        N = EA * de
-        Q = GA * dg
-        M = EI * dk
+        kap = bb[_BQK, e] * il
+        bb[_BIL, e] = il
+        bb[_BEPS, e] = eps
+        bb[_BGAM, e] = gam
+        bb[_BDE, e] = eps - bb[_BF0, e]
+        bb[_BDG, e] = gam - bb[_BF1, e]
+        bb[_BDK, e] = kap - bb[_BF2, e]
+    for e in range(n_el):                   # stresses, energy, residual
+        l = bb[_BL, e]
+        il = bb[_BIL, e]
+        c = bb[_BC, e]
+        s = bb[_BS, e]
+        gam = bb[_BGAM, e]
+        eps = bb[_BEPS, e]
+        de = bb[_BDE, e]
+        dg = bb[_BDG, e]
+        dk = bb[_BDK, e]
+        N = bb[_BEA, e] * de
+        Q = bb[_BGA, e] * dg
+        M = bb[_BEI, e] * dk
+        bb[_BN, e] = N
+        bb[_BQ, e] = Q
         bb[_BE, e] = 0.5 * l * (N * de + Q * dg + M * dk)
-        be0 = -c * il
-        be1 = -s * il
-        be2 = 0.5 * gam
-        be3 = c * il
-        be4 = s * il
-        be5 = 0.5 * gam
-        bg0 = s * il
-        bg1 = -c * il
-        bg2 = -0.5 * (1.0 + eps)
-        bg3 = -s * il
-        bg4 = c * il
-        bg5 = -0.5 * (1.0 + eps)
-        bb[_BR + 0, e] = l * (N * be0 + Q * bg0)
-        bb[_BR + 1, e] = l * (N * be1 + Q * bg1)
-        bb[_BR + 2, e] = l * (N * be2 + Q * bg2)
-        bb[_BR + 3, e] = l * (N * be3 + Q * bg3)
-        bb[_BR + 4, e] = l * (N * be4 + Q * bg4)
-        bb[_BR + 5, e] = l * (N * be5 + Q * bg5)
+        bb[_BR + 0, e] = l * (N * (-c * il) + Q * (s * il))
+        bb[_BR + 1, e] = l * (N * (-s * il) + Q * (-c * il))
+        bb[_BR + 2, e] = l * (N * (0.5 * gam) + Q * (-0.5 * (1.0 + eps)))
         bb[_BM, e] = l * M * il
-        if with_tangent:
-            lgx = l * (-0.5 * il * (N * s + Q * c))
-            lgy = l * (0.5 * il * (N * c - Q * s))
-            lgt = l * (0.25 * (-N * (1.0 + eps) - Q * gam))
-            kb = EI * il
-            lb0 = l * EA * be0
-            lg0 = l * GA * bg0
-            lb1 = l * EA * be1
-            lg1 = l * GA * bg1
-            lb2 = l * EA * be2
-            lg2 = l * GA * bg2
-            lb3 = l * EA * be3
-            lg3 = l * GA * bg3
-            lb4 = l * EA * be4
-            lg4 = l * GA * bg4
-            lb5 = l * EA * be5
-            lg5 = l * GA * bg5
-            # material + bending + geometric, upper triangle row by row
-            bb[_BK + 0, e] = lb0 * be0 + lg0 * bg0
-            bb[_BK + 1, e] = lb0 * be1 + lg0 * bg1
-            bb[_BK + 2, e] = lb0 * be2 + lg0 * bg2 - lgx
-            bb[_BK + 3, e] = lb0 * be3 + lg0 * bg3
-            bb[_BK + 4, e] = lb0 * be4 + lg0 * bg4
-            bb[_BK + 5, e] = lb0 * be5 + lg0 * bg5 - lgx
-            bb[_BK + 6, e] = lb1 * be1 + lg1 * bg1
-            bb[_BK + 7, e] = lb1 * be2 + lg1 * bg2 - lgy
-            bb[_BK + 8, e] = lb1 * be3 + lg1 * bg3
-            bb[_BK + 9, e] = lb1 * be4 + lg1 * bg4
-            bb[_BK + 10, e] = lb1 * be5 + lg1 * bg5 - lgy
-            bb[_BK + 11, e] = lb2 * be2 + lg2 * bg2 + kb + lgt
-            bb[_BK + 12, e] = lb2 * be3 + lg2 * bg3 + lgx
-            bb[_BK + 13, e] = lb2 * be4 + lg2 * bg4 + lgy
-            bb[_BK + 14, e] = lb2 * be5 + lg2 * bg5 - kb + lgt
-            bb[_BK + 15, e] = lb3 * be3 + lg3 * bg3
-            bb[_BK + 16, e] = lb3 * be4 + lg3 * bg4
-            bb[_BK + 17, e] = lb3 * be5 + lg3 * bg5 + lgx
-            bb[_BK + 18, e] = lb4 * be4 + lg4 * bg4
-            bb[_BK + 19, e] = lb4 * be5 + lg4 * bg5 + lgy
-            bb[_BK + 20, e] = lb5 * be5 + lg5 * bg5 + kb + lgt
+    if with_tangent:
+        for e in range(n_el):
+            k = _beam_tangent(bb, e)
+            for r in range(7):
+                bb[_BK + r, e] = k[r]
+        for e in range(n_el):
+            k = _beam_tangent(bb, e)
+            for r in range(7, 14):
+                bb[_BK + r, e] = k[r]
+        for e in range(n_el):
+            k = _beam_tangent(bb, e)
+            for r in range(14, 21):
+                bb[_BK + r, e] = k[r]
 
 
 @njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
@@ -396,15 +435,26 @@ def assemble(q, model, law, with_tangent, R, ab, work):
     # Beam: sines and cosines (vectorised), the element terms (_beam_block), then the
     # scatter in the order of the element loop.
     for e in range(n_el):
-        bb[_BT, e] = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
+        i0 = 3 * e
+        bb[_BT, e] = 0.5 * (q[i0 + 2] + q[i0 + 5])
+        bb[_BQX, e] = q[i0 + 3] - q[i0]
+        bb[_BQY, e] = q[i0 + 4] - q[i0 + 1]
+        bb[_BQK, e] = q[i0 + 5] - q[i0 + 2]
     sincos_rows(bb[_BT], bb[_BC], bb[_BS], n_el)
-    _beam_block(q, length, stiff, ref, bb, with_tangent)
+    _beam_block(n_el, bb, with_tangent)
     e_int = 0.0
     for e in range(n_el):
         i0 = 3 * e
         e_int += bb[_BE, e]
-        for j in range(6):
-            R[i0 + j] += bb[_BR + j, e]
+        r0 = bb[_BR, e]
+        r1 = bb[_BR + 1, e]
+        r2 = bb[_BR + 2, e]
+        R[i0] += r0
+        R[i0 + 1] += r1
+        R[i0 + 2] += r2
+        R[i0 + 3] -= r0
+        R[i0 + 4] -= r1
+        R[i0 + 5] += r2
         R[i0 + 2] -= bb[_BM, e]
         R[i0 + 5] += bb[_BM, e]
         if with_tangent:
