@@ -91,7 +91,14 @@ def test_study_file_runs_quick(path, quick_dir):
         for label, f in study["fronts"].items():
             check_run_folder(out / label, multi=True)
             assert f["n_nondominated"] >= 1 and f["hypervolume"] > 0
-        assert (out / "pareto_front.png").exists()
+            # hypervolume against evaluations, ending at the final front's values
+            hist = f["hv_history"]
+            assert len(hist) >= 2 and hist[-1][0] == f["n_evaluations"]
+            assert [e for e, _, _ in hist] == sorted(e for e, _, _ in hist)
+            assert hist[-1][1] == pytest.approx(f["hypervolume"], rel=1e-12)
+            assert hist[-1][2] == f["n_nondominated"]
+        assert (out / "pareto_front.png").exists() and (out / "hypervolume.png").exists()
+        assert "## Hypervolume against evaluations" in (out / "report.md").read_text()
     elif kind == "comparison":
         study = json.loads((out / "study.json").read_text())
         assert [a["name"] for a in study["algorithms"]] == ["paper_ga", "ga", "de", "pso",

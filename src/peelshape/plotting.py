@@ -455,6 +455,27 @@ def check_figure(study_dir):
     return _save(fig, out / "ga_check.png")
 
 
+def pareto_hypervolume_figure(study_dir):
+    """``hypervolume.png``: the hypervolume against evaluations of every algorithm of a
+    Pareto study (from their ``log.csv``)."""
+    import matplotlib.pyplot as plt
+
+    out = Path(study_dir)
+    study = _read_json(out / "study.json")
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for label, f in study["fronts"].items():
+        log = read_table(out / f["folder"] / "log.csv")
+        if log:
+            ax.plot(log["evaluations"], log["hypervolume"], label=label)
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel(f"hypervolume, ref. {tuple(study['reference_point'])}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Hypervolume against evaluations")
+    fig.tight_layout()
+    return _save(fig, out / "hypervolume.png")
+
+
 def study_figures(out_dir):
     """All PNGs of a study folder written by ``peelshape run`` (dispatch on its kind).
 
@@ -478,6 +499,7 @@ def study_figures(out_dir):
         for f in study["fronts"].values():
             written += run_figures(out / f["folder"])
         written.append(pareto_figure(out))
+        written.append(pareto_hypervolume_figure(out))
     elif kind == "comparison":
         written.append(comparison_figure(out))
     return written

@@ -303,6 +303,17 @@ def pareto_report(study, fronts, weighted):
         lines.append(f"| {label} | {f['n_nondominated']} | {fmt(f['hypervolume'])} | "
                      f"{f['n_evaluations']} | {fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
     lines.append("")
+    hist = [(label, f.get("hv_history") or []) for label, f in fronts]
+    if any(h for _, h in hist):
+        lines += ["## Hypervolume against evaluations", "",
+                  "Of the non-dominated feasible designs of the population at that generation "
+                  "(from each run's `log.csv`; plot: `hypervolume.png`). It is not bound to "
+                  "grow: the population's front may drop a point that an offspring crowds out.",
+                  "", "| algorithm | evaluations: hypervolume (non-dominated) |", "|---|---|"]
+        for label, h in hist:
+            lines.append(f"| {label} | " + ", ".join(f"{e}: {fmt(v)} ({n})" for e, v, n in h)
+                         + " |")
+        lines.append("")
     lines += ["## The weighted optima against the fronts", ""]
     if not weighted:
         lines += [f"No weighted optima found in `{study['weighted_results']}` (run the 4.3 "

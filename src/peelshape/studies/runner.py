@@ -850,6 +850,22 @@ def place_against_fronts(weighted, fronts):
     return out
 
 
+def _hv_history(folder, n_samples=6):
+    """Hypervolume against evaluations from a three-objective run's ``log.csv``:
+    ``[[evaluations, hypervolume, n_nondominated], ...]`` at about ``n_samples`` generations
+    spread over the run (first and last included)."""
+    path = Path(folder) / "log.csv"
+    if not path.exists():
+        return []
+    with open(path) as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    if not rows:
+        return []
+    pick = sorted(set(np.linspace(0, len(rows) - 1, n_samples).round().astype(int).tolist()))
+    return [[int(rows[i]["evaluations"]), float(rows[i]["hypervolume"]),
+             int(rows[i]["n_nondominated"])] for i in pick]
+
+
 def _read_front_F(folder):
     path = Path(folder) / "front.csv"
     with open(path) as f:
@@ -890,7 +906,8 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
              "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
                                 "hypervolume": s["hypervolume"],
                                 "n_evaluations": s["n_evaluations"], "wall_s": s["wall_s"],
-                                "best_psi": s["best_psi"]} for label, s in runs},
+                                "best_psi": s["best_psi"],
+                                "hv_history": _hv_history(out / label)} for label, s in runs},
              "weighted_optima": placed}
     write_text_atomic(out / "report.md", report.pareto_report(
         study, list(study["fronts"].items()), placed))
