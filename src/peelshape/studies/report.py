@@ -319,7 +319,8 @@ def pareto_report(study, fronts, weighted):
         lines += [f"No weighted optima found in `{study['weighted_results']}` (run the 4.3 "
                   "family first, or set `weighted_results`).", ""]
     else:
-        lines += [f"From `{study['weighted_results']}`. Distance: least Euclidean distance to "
+        lines += [f"From `{study['weighted_results']}` (relative to this folder). Distance: "
+                  "least Euclidean distance to "
                   "the front's points with every objective scaled by its range over all fronts "
                   "and weighted optima; dominated: some front point is no worse in every "
                   "objective and better in one.", ""]

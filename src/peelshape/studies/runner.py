@@ -899,7 +899,8 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
     study = {"name": cfg["name"], "kind": "pareto", "status": "finished",
              "description": cfg.get("description", ""), "quick": quick,
              "reference_point": list(HV_REFERENCE),
-             "weighted_results": cfg["weighted_results"],
+             # relative to the study folder: committed results name no machine's paths
+             "weighted_results": os.path.relpath(cfg["weighted_results"], out),
              "wall_s": round(sum(s["wall_s"] for _, s in runs), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
              "machine": machine_description(), "units": UNITS,
