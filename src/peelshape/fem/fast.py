@@ -11,7 +11,7 @@ shape ``(ndof, 16)``; entries 0..4 of each column take the fill-in of the pivote
 Symmetric storage (for the symmetric tangent of the potential contact forces): only the
 diagonal and the lower band, ``A[i, j]`` (``i >= j``) at ``sb[j, i - j]``, shape
 ``(ndof, KL + 1)``.  At 603 x 6 doubles it fits the L1 cache, where the general band does not.
-Every kernel that takes a band tells the two apart by its shape (:func:`diag_col`).
+Every kernel that takes a band tells the two apart by its shape (:func:`is_symmetric`).
 
 The model is passed as a tuple of arrays (see :func:`model_arrays`) and the law as a tuple
 of floats, so every kernel is a plain function of arrays (cached compilation).
@@ -43,15 +43,21 @@ _SERIES_SWITCH = 1e-2   # as physics.adhesion
 
 
 @njit(cache=True, inline="always")
+def is_symmetric(ab):
+    """Whether a band array is in symmetric storage (else general): its shape tells."""
+    return ab.shape[1] == NSYM
+
+
+@njit(cache=True, inline="always")
 def diag_col(ab):
     """Where the diagonal sits in a band array: 0 in symmetric storage, KV in general."""
-    return 0 if ab.shape[1] == NSYM else KV
+    return 0 if is_symmetric(ab) else KV
 
 
 @njit(cache=True, inline="always")
 def entry(ab, i, j):
     """``A[i, j]`` of a band array in either storage (``|i - j| <= KL``)."""
-    if ab.shape[1] == NSYM:
+    if is_symmetric(ab):
         return ab[j, i - j] if i >= j else ab[i, j - i]
     return ab[j, KV + i - j]
 
@@ -423,7 +429,7 @@ def assemble(q, model, law, with_tangent, R, ab, work):
     mode = int(modef)
     ndof = q.shape[0]
     n_el = length.shape[0]
-    sym = ab.shape[1] == NSYM
+    sym = is_symmetric(ab)
     off = diag_col(ab)
     for i in range(ndof):
         R[i] = 0.0
@@ -578,7 +584,7 @@ def apply_dirichlet(ab, fixed):
     """Identity rows and columns for the ``fixed`` dofs (in place, either storage)."""
     n = ab.shape[0]
     off = diag_col(ab)
-    sym = ab.shape[1] == NSYM
+    sym = is_symmetric(ab)
     for j in fixed:
         for r in range(ab.shape[1]):
             ab[j, r] = 0.0

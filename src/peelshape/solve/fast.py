@@ -48,8 +48,8 @@ _FM = False
 # treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
 from ..fem.fast import (NROWS, NSYM, THICK, apply_dirichlet, assemble, diag_col, entry,
-                        expand_symmetric, ldlt_factor, ldlt_subst, lu_factor, lu_subst,
-                        workspace)
+                        expand_symmetric, is_symmetric, ldlt_factor, ldlt_subst, lu_factor,
+                        lu_subst, workspace)
 from .path import (CHORD_CONTRACTION, FLOW_DECREASE, FLOW_INCREASE, FLOW_START, RELAX_DECREASE,
                    RELAX_INCREASE, RELAX_MIN, RELAX_START, PathRecord, path_maxima)
 
@@ -90,7 +90,7 @@ def _factor(ab, fixed, ipiv, abw, ag):
     general band, built in ``ag`` from the copy ``abw`` taken before.  In general storage:
     the pivoted LU.  Returns 1 (LDL^T of ab), 2 (LU of ab), 3 (LU of ag) or 0 (singular)."""
     apply_dirichlet(ab, fixed)
-    if ab.shape[1] == NSYM:
+    if is_symmetric(ab):
         abw[:, :] = ab
         if ldlt_factor(ab):
             return 1

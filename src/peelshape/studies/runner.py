@@ -850,6 +850,12 @@ def place_against_fronts(weighted, fronts):
     return out
 
 
+def _csv_rows(path):
+    """The rows of a CSV written by a run (``#`` comment lines skipped), as dicts, lazily."""
+    with open(path) as f:
+        yield from csv.DictReader(line for line in f if not line.startswith("#"))
+
+
 def _hv_history(folder, n_samples=6):
     """Hypervolume against evaluations from a three-objective run's ``log.csv``:
     ``[[evaluations, hypervolume, n_nondominated], ...]`` at about ``n_samples`` generations
@@ -857,8 +863,7 @@ def _hv_history(folder, n_samples=6):
     path = Path(folder) / "log.csv"
     if not path.exists():
         return []
-    with open(path) as f:
-        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    rows = list(_csv_rows(path))
     if not rows:
         return []
     pick = sorted(set(np.linspace(0, len(rows) - 1, n_samples).round().astype(int).tolist()))
@@ -867,9 +872,7 @@ def _hv_history(folder, n_samples=6):
 
 
 def _read_front_F(folder):
-    path = Path(folder) / "front.csv"
-    with open(path) as f:
-        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    rows = list(_csv_rows(Path(folder) / "front.csv"))
     return np.array([[float(r["F_1"]), float(r["F_2"]), float(r["F_3"])] for r in rows]) \
         if rows else np.zeros((0, 3))
 
@@ -919,13 +922,12 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
 def best_within_budget(eval_csv, budget):
     """Least cost among the first ``budget`` evaluations listed in ``evaluations.csv``."""
     best = None
-    with open(eval_csv) as f:
-        for r in csv.DictReader(line for line in f if not line.startswith("#")):
-            if int(r["evaluation"]) > budget:
-                break
-            if r["cost"]:
-                c = float(r["cost"])
-                best = c if best is None or c < best else best
+    for r in _csv_rows(eval_csv):
+        if int(r["evaluation"]) > budget:
+            break
+        if r["cost"]:
+            c = float(r["cost"])
+            best = c if best is None or c < best else best
     return best
 
 
