@@ -9,7 +9,8 @@ n_el_h = 400) and peels it there with the 4.2.2 problem (c_p = c_c = 1, Table 11
   [W_min, W_max] (the spline overshoots W_max = 300 next to the width peak).
 
 Prints each variant's Psi (1e6 when infeasible: not peeled), its largest constraint value and
-the committed 4.2.2 best Psi next to them. Two peels on the n_el_h = 400 mesh; a few seconds.
+the committed 4.2.2 best Psi next to them. The reference strip and at most two designs are
+peeled on the n_el_h = 400 mesh: a few seconds.
 
     python benchmarks/coarse_optimum_on_fine_mesh.py
 """
