@@ -111,10 +111,9 @@ def benchmark_figures(out_dir):
 
 def read_table(path):
     """Rows of a study CSV (``#`` comment lines skipped) as a dict of float arrays."""
-    import csv
+    from .studies.tables import csv_rows
 
-    with open(path) as f:
-        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    rows = list(csv_rows(path))
     if not rows:
         return {}
     out = {}

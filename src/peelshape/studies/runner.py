@@ -59,8 +59,6 @@ saved files (:func:`peelshape.plotting.study_figures`).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import os
@@ -79,6 +77,7 @@ from ..problems.peel import (FAILED_COST, PeelJob, ThreeObjectivePeelProblem,
 from ..simulate import simulate
 from . import report
 from .checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, write_text_atomic
+from .tables import append_csv, csv_rows, write_csv
 from .config import dump_config, member_configs, n_el_h_of, problem_space, solver_options
 
 __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "LOG_COLUMNS",
@@ -179,25 +178,6 @@ def _hms(seconds):
         return "--:--:--"
     s = int(round(seconds))
     return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}"
-
-
-def _csv_line(values):
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(
-        ["" if v is None else (repr(float(v)) if isinstance(v, float) else v) for v in values])
-    return buf.getvalue()
-
-
-def _write_csv(path, comment, columns, rows):
-    text = (comment + "\n" if comment else "") + _csv_line(columns) + "".join(
-        _csv_line([r.get(c) for c in columns]) for r in rows)
-    write_text_atomic(path, text)
-
-
-def _append_csv(path, columns, rows):
-    with open(path, "a") as f:
-        f.write("".join(_csv_line([r.get(c) for c in columns]) for r in rows))
-        f.flush()
 
 
 def _check_config(out, cfg_text_dict):
@@ -481,9 +461,9 @@ def _run_optimisation(spec, out, runner, resume, progress):
         write_text_atomic(out / "config.yaml", dump_config(spec.config, source=spec.source,
                                                            quick=spec.quick))
     # the log files always restart from the checkpoint's rows (a kill may have left one more)
-    _write_csv(log_path, _LOG_UNITS, columns, state["rows"])
+    write_csv(log_path, _LOG_UNITS, columns, state["rows"])
     if log_evals:
-        _write_csv(eval_path, _EVAL_UNITS, EVAL_COLUMNS, state.get("eval_rows", []))
+        write_csv(eval_path, _EVAL_UNITS, EVAL_COLUMNS, state.get("eval_rows", []))
     state["segments"] += 1
     elapsed0 = state["elapsed"]
     n_total_gen = spec.generations
@@ -495,11 +475,11 @@ def _run_optimisation(spec, out, runner, resume, progress):
         elapsed = elapsed0 + time.perf_counter() - t_start
         row = _generation_row(spec, algorithm, state, generation, elapsed)
         state["rows"].append(row)
-        _append_csv(log_path, columns, [row])
+        append_csv(log_path, columns, [row])
         if log_evals:
             ev = _eval_rows(algorithm, generation, len(state.setdefault("eval_rows", [])))
             state["eval_rows"].extend(ev)
-            _append_csv(eval_path, EVAL_COLUMNS, ev)
+            append_csv(eval_path, EVAL_COLUMNS, ev)
         state["elapsed"] = elapsed
         save_checkpoint(ckpt, state)
         progress(_progress_line(spec, row, seg, n_total_gen))
@@ -614,7 +594,7 @@ def _write_front(out, spec, algorithm):
                      "u_inf": float(pop[int(i)].get("u_inf"))})
     cols = ("index", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm", "psi_11",
             "volume_ratio", "u_inf")
-    _write_csv(out / "front.csv", _FRONT_UNITS, cols, rows)
+    write_csv(out / "front.csv", _FRONT_UNITS, cols, rows)
     np.savez_compressed(out / "front_designs.npz", X_eval=Xe, F=F,
                         units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
     best = int(np.argmin([r["psi_11"] for r in rows])) if rows else None
@@ -647,9 +627,8 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
     S = space.nodes
 
     # best_design.csv: fixed form, full precision
-    text = "S,H,W\n" + "".join(f"{float(s)!r},{float(h)!r},{float(w)!r}\n"
-                               for s, h, w in zip(S, H, W))
-    write_text_atomic(out / "best_design.csv", text)
+    write_csv(out / "best_design.csv", None, ["S", "H", "W"],
+              [{"S": s, "H": h, "W": w} for s, h, w in zip(S, H, W)])
 
     # the best design once more, with snapshots at fractions of its u_inf
     u_inf = best["u_inf"] or 0.0
@@ -850,12 +829,6 @@ def place_against_fronts(weighted, fronts):
     return out
 
 
-def _csv_rows(path):
-    """The rows of a CSV written by a run (``#`` comment lines skipped), as dicts, lazily."""
-    with open(path) as f:
-        yield from csv.DictReader(line for line in f if not line.startswith("#"))
-
-
 def _hv_history(folder, n_samples=6):
     """Hypervolume against evaluations from a three-objective run's ``log.csv``:
     ``[[evaluations, hypervolume, n_nondominated], ...]`` at about ``n_samples`` generations
@@ -863,7 +836,7 @@ def _hv_history(folder, n_samples=6):
     path = Path(folder) / "log.csv"
     if not path.exists():
         return []
-    rows = list(_csv_rows(path))
+    rows = list(csv_rows(path))
     if not rows:
         return []
     pick = sorted(set(np.linspace(0, len(rows) - 1, n_samples).round().astype(int).tolist()))
@@ -872,7 +845,7 @@ def _hv_history(folder, n_samples=6):
 
 
 def _read_front_F(folder):
-    rows = list(_csv_rows(Path(folder) / "front.csv"))
+    rows = list(csv_rows(Path(folder) / "front.csv"))
     return np.array([[float(r["F_1"]), float(r["F_2"]), float(r["F_3"])] for r in rows]) \
         if rows else np.zeros((0, 3))
 
@@ -922,7 +895,7 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
 def best_within_budget(eval_csv, budget):
     """Least cost among the first ``budget`` evaluations listed in ``evaluations.csv``."""
     best = None
-    for r in _csv_rows(eval_csv):
+    for r in csv_rows(eval_csv):
         if int(r["evaluation"]) > budget:
             break
         if r["cost"]:
