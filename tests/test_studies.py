@@ -458,3 +458,85 @@ def test_default_study_is_small():
     n_total = alg["options"].get("n_total", 100)
     n_eval = n_total + cfg["generations"] * 60
     assert n_eval <= 2000 and cfg["problem"]["n_el_opt"] <= 20
+
+
+# ---------------------------------------------------------------------------------------------
+# provenance
+# ---------------------------------------------------------------------------------------------
+
+
+def test_provenance_names_the_software(monkeypatch):
+    from peelshape import provenance as prov
+
+    p = prov.provenance()
+    assert tuple(p) == prov.PROVENANCE_KEYS
+    assert p["peelshape"] and p["python"] and all(p[k] for k in prov.LIBRARIES)
+    # tests run from the checkout: a commit and a dirty flag
+    assert len(p["commit"]) == 40 and isinstance(p["dirty"], bool)
+    assert prov.provenance_changes(p, dict(p)) == []
+    assert prov.provenance_changes(p, dict(p, numpy="0.0")) == [f"numpy {p['numpy']} -> 0.0"]
+    assert prov.provenance_changes(None, p) == ["no provenance recorded before"]
+    # without git (or outside a checkout): None, never an error
+    monkeypatch.setattr(prov.subprocess, "run", lambda *a, **k: (_ for _ in ()).throw(
+        FileNotFoundError("git")))
+    q = prov.provenance()
+    assert q["commit"] is None and q["dirty"] is None and q["numpy"] == p["numpy"]
+
+
+def _interrupted_run(cfg, out):
+    calls = []
+
+    def stop_after_two(line):
+        calls.append(line)
+        if len(calls) == 2:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        run_study(cfg, out, progress=stop_after_two, quick=True)
+
+
+def test_resume_across_a_provenance_change_is_refused_unless_allowed(tmp_path):
+    from peelshape.provenance import provenance
+    from peelshape.studies.checkpoint import load_checkpoint, save_checkpoint
+    from peelshape.studies.runner import RunError
+
+    cfg = load_config(write_yaml(tmp_path / "p.yaml", "kind: optimize\ngenerations: 3\n"),
+                      quick=True)
+    out = tmp_path / "run"
+    _interrupted_run(cfg, out)
+    ckpt = out / "checkpoint.pkl"
+    state = load_checkpoint(ckpt)
+    assert state["provenance"] == provenance()
+    state["provenance"] = dict(state["provenance"], numpy="1.0.0", commit="0" * 40)
+    state.pop("format")
+    save_checkpoint(ckpt, state)
+    with pytest.raises(RunError) as info:
+        run_study(cfg, out, progress=quiet, resume=True, quick=True)
+    msg = str(info.value)
+    assert "\n" not in msg and "numpy 1.0.0 -> " in msg and "commit 0000" in msg
+    assert "--allow-provenance-change" in msg and ckpt.exists()
+    # the CLI says the same in one line and exits non-zero; with the flag it continues
+    r = cli("run", tmp_path / "p.yaml", "--quick", "--out", out, "--resume", "--no-plots")
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+    assert "numpy 1.0.0 -> " in r.stderr
+    r = cli("run", tmp_path / "p.yaml", "--quick", "--out", out, "--resume", "--no-plots",
+            "--allow-provenance-change")
+    assert r.returncode == 0, r.stderr
+    assert "warning: the checkpoint was written by other software (commit 0000" in r.stdout
+    assert "numpy 1.0.0 -> " in r.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["provenance"] == provenance()
+    assert s["provenance_earlier"][0]["numpy"] == "1.0.0"
+
+
+def test_every_result_file_records_provenance(quick_dir):
+    from peelshape.provenance import PROVENANCE_KEYS
+
+    files = [p for p in quick_dir.rglob("*.json") if p.name in ("summary.json", "study.json",
+                                                               "benchmark.json")]
+    if not files:
+        pytest.skip("needs the quick runs of test_study_file_runs_quick (same session)")
+    kinds = {json.loads(p.read_text()).get("kind") for p in files}
+    assert {"optimize", "check", "family", "pareto", "comparison", "benchmark"} <= kinds
+    for p in files:
+        assert tuple(json.loads(p.read_text())["provenance"]) == PROVENANCE_KEYS, p

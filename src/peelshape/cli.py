@@ -54,7 +54,8 @@ def _run(args):
     t0 = time.perf_counter()
     result = run_study(cfg, out, workers=args.workers, dask=args.dask, resume=args.resume,
                        progress=lambda line: print(line, flush=True), source=args.file,
-                       quick=args.quick)
+                       quick=args.quick,
+                       allow_provenance_change=args.allow_provenance_change)
     plots = []
     if not args.no_plots:
         from .plotting import study_figures
@@ -115,6 +116,9 @@ def main(argv=None):
                         "the address of a running scheduler")
     r.add_argument("--resume", action="store_true",
                    help="continue the unfinished run in --out from its checkpoint")
+    r.add_argument("--allow-provenance-change", action="store_true",
+                   help="with --resume: continue a checkpoint written by another peelshape "
+                        "version, git commit or library version (refused otherwise)")
     r.add_argument("--no-plots", action="store_true", help="do not draw the PNG plots")
     r.set_defaults(func=_run)
     sc = sub.add_parser("schema", help="print the study-file schema (Markdown table)")

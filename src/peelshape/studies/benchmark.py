@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import geometry
+from ..provenance import provenance
 from ..simulate import PeelSetup, Strip, simulate
 
 FAMILIES = ("I", "II", "III", "IV", "V")
@@ -117,7 +118,7 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
                 solver={k: getattr(setup.solver, k) for k in vars(setup.solver)},
                 adhesion={k: getattr(setup.adhesion, k) for k in vars(setup.adhesion)},
                 peel_seconds={f"{h},{w}": dt for (h, w), (_, _, dt) in by.items()},
-                wall_s=time.perf_counter() - t0, workers=workers,
+                wall_s=time.perf_counter() - t0, workers=workers, provenance=provenance(),
                 machine=f"{platform.machine()} {platform.processor() or ''} "
                         f"{platform.python_implementation()} {platform.python_version()}")
     (out / "benchmark.json").write_text(json.dumps(meta, indent=2))

@@ -14,8 +14,11 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
     - ``best_peel.npz``    the best design peeled once more: u, P, Pi_int, Pi_adh, energies,
       snapshots ``snapshot/j/u|axis|lower``, the design; with ``output.compare_benchmark``
       also ``benchmark/...`` (the benchmark shape's curve)
-    - ``summary.json``     fixed keys (:data:`SUMMARY_KEYS`) and more; written last: its
-      presence with ``"status": "finished"`` marks a finished run
+    - ``summary.json``     fixed keys (:data:`SUMMARY_KEYS`) and more, among them
+      ``provenance`` (:func:`peelshape.provenance.provenance`: version, git commit, library
+      versions) and ``provenance_earlier`` (those of earlier segments, if a resume was
+      allowed across a change); written last: its presence with ``"status": "finished"``
+      marks a finished run
     - ``report.md``        the result next to the paper's (SPEC §6)
     - ``checkpoint.pkl``   while running (deleted at the end)
 ``family``
@@ -44,14 +47,16 @@ changed), ``elapsed_s``; for three objectives ``n_nondominated`` and ``hypervolu
 population's feasible non-dominated designs, reference point :data:`HV_REFERENCE`) replace the
 costs.
 
-Composite studies (family, pareto, comparison, benchmark) write ``study.json`` last; its
-presence marks them finished. A finished run is never recomputed.
+Composite studies (family, pareto, comparison, benchmark) write ``study.json`` last (with
+``provenance``); its presence marks them finished. A finished run is never recomputed.
 
 Long runs. The loop is driven here: ``algorithm.setup(problem, termination, seed)``, then
 ``while algorithm.has_next(): algorithm.next()``, and after every generation a log row, a
 progress line (generation, best Psi or hypervolume, evaluations per second, ETA) and a
 checkpoint (:mod:`.checkpoint`, atomic). ``resume=True`` reloads the checkpoint, re-attaches the
-runner and continues: peels are deterministic and every random number comes from the
+runner and continues (a checkpoint records the provenance of the software that wrote it;
+resuming with another version, commit, dirty state or library version is refused unless
+``allow_provenance_change``): peels are deterministic and every random number comes from the
 algorithm's pickled Generator, so the run ends exactly (bit for bit) as an uninterrupted one.
 Plots are not made here (studies sit left of plotting): the CLI draws them afterwards from the
 saved files (:func:`peelshape.plotting.study_figures`).
@@ -71,6 +76,7 @@ import numpy as np
 import yaml
 
 from ..geometry import benchmark_shape
+from ..provenance import provenance, provenance_changes
 from ..problems.peel import (FAILED_COST, PeelJob, ThreeObjectivePeelProblem,
                              WeightedPeelProblem, peel_setup, reference_energies,
                              weighted_cost)
@@ -420,7 +426,29 @@ def _config_dict(spec):
     return yaml.safe_load(dump_config(spec.config))
 
 
-def _run_optimisation(spec, out, runner, resume, progress):
+def _check_provenance(spec, out, state, allow, progress):
+    """Refuse (or, with ``allow``, report) a checkpoint written by other software.
+
+    On an allowed change the checkpoint's provenance joins ``state["provenance_earlier"]``
+    and the current one is recorded from now on.
+    """
+    now = provenance()
+    old = state.get("provenance")
+    changes = provenance_changes(old, now)
+    if not changes:
+        return
+    what = "; ".join(changes)
+    if not allow:
+        raise RunError(f"{out}: the checkpoint was written by other software ({what}); add "
+                       "--allow-provenance-change to continue it anyway, or start afresh in "
+                       "another --out")
+    progress(f"[{spec.label}] warning: the checkpoint was written by other software ({what}); "
+             "continuing as asked")
+    state.setdefault("provenance_earlier", []).append(old)
+    state["provenance"] = now
+
+
+def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_change=False):
     """One run into ``out`` (see the module docstring); returns its summary dict."""
     from ..algorithms.registry import make_algorithm
 
@@ -445,6 +473,7 @@ def _run_optimisation(spec, out, runner, resume, progress):
             state = load_checkpoint(ckpt)
         except ValueError as exc:
             raise RunError(str(exc)) from None
+        _check_provenance(spec, out, state, allow_provenance_change, progress)
         algorithm = state["algorithm"]
         algorithm.problem.attach_runner(runner)
         progress(f"[{spec.label}] resuming in {out} after generation "
@@ -457,7 +486,7 @@ def _run_optimisation(spec, out, runner, resume, progress):
         algorithm = make_algorithm(spec.algorithm, problem, dict(spec.options))
         algorithm.setup(problem, termination=spec.termination(), seed=int(spec.seed))
         state = {"algorithm": algorithm, "rows": [], "n_eval_rows": 0, "best": None,
-                 "elapsed": 0.0, "segments": 0}
+                 "elapsed": 0.0, "segments": 0, "provenance": provenance()}
         write_text_atomic(out / "config.yaml", dump_config(spec.config, source=spec.source,
                                                            quick=spec.quick))
     # the log files always restart from the checkpoint's rows (a kill may have left one more)
@@ -663,6 +692,8 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
         "algorithm": {"name": spec.algorithm, "options": spec.options, "seed": spec.seed,
                       "max_evaluations": spec.max_evaluations},
         "reference": {"Pi_ext": ref[0], "Pi_int_max": ref[1], "Pi_c": ref[2]},
+        "provenance": provenance(),
+        "provenance_earlier": state.get("provenance_earlier", []),
         "repeel": {"psi": psi, "status": res.status,
                    "rel_diff": abs(psi - best_psi_run) / abs(best_psi_run)},
         **extra,
@@ -754,7 +785,7 @@ def _sub_config(cfg, **changes):
     return c
 
 
-def _run_family(cfg, out, runner, resume, progress, source, quick):
+def _run_family(cfg, out, runner, resume, progress, source, quick, allow=False):
     if _study_started(out, cfg, source, quick):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
@@ -763,12 +794,13 @@ def _run_family(cfg, out, runner, resume, progress, source, quick):
     for name, mcfg in member_configs(cfg):
         spec = _spec_from(mcfg, label=f"{cfg['name']}/{name}", source=source, quick=quick,
                           config=mcfg)
-        members.append((name, _run_optimisation(spec, out / name, runner, resume, progress)))
+        members.append((name, _run_optimisation(spec, out / name, runner, resume, progress,
+                                                          allow)))
     study = {"name": cfg["name"], "kind": "family", "status": "finished",
              "description": cfg.get("description", ""), "quick": quick,
              "wall_s": round(sum(s["wall_s"] for _, s in members), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "units": UNITS,
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
              "members": [{"name": n, "folder": n, **{k: s.get(k) for k in SUMMARY_KEYS
                                                        if k != "machine"},
                           "paper": s.get("paper")} for n, s in members]}
@@ -850,7 +882,7 @@ def _read_front_F(folder):
         if rows else np.zeros((0, 3))
 
 
-def _run_pareto(cfg, out, runner, resume, progress, source, quick):
+def _run_pareto(cfg, out, runner, resume, progress, source, quick, allow=False):
     if _study_started(out, cfg, source, quick):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
@@ -863,7 +895,7 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
                           algorithm=a["name"], options=a["options"], source=source,
                           quick=quick, config=sub)
         runs.append((a["label"], _run_optimisation(spec, out / a["label"], runner, resume,
-                                                   progress)))
+                                                   progress, allow)))
     fronts = {label: _read_front_F(out / label) for label, _ in runs}
     weighted = _weighted_optima(cfg["weighted_results"])
     placed = place_against_fronts(weighted, fronts)
@@ -879,7 +911,7 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
              "weighted_results": os.path.relpath(cfg["weighted_results"], out),
              "wall_s": round(sum(s["wall_s"] for _, s in runs), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "units": UNITS,
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
              "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
                                 "hypervolume": s["hypervolume"],
                                 "n_evaluations": s["n_evaluations"], "wall_s": s["wall_s"],
@@ -904,7 +936,7 @@ def best_within_budget(eval_csv, budget):
     return best
 
 
-def _run_comparison(cfg, out, runner, resume, progress, source, quick):
+def _run_comparison(cfg, out, runner, resume, progress, source, quick, allow=False):
     if _study_started(out, cfg, source, quick):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
@@ -923,7 +955,7 @@ def _run_comparison(cfg, out, runner, resume, progress, source, quick):
             spec = _spec_from(cfg, label=f"{cfg['name']}/{folder}", algorithm=a["name"],
                               options=a["options"], seed=seed, source=source, quick=quick,
                               config=sub, max_evaluations=B, generations=0)
-            s = _run_optimisation(spec, out / folder, runner, resume, progress)
+            s = _run_optimisation(spec, out / folder, runner, resume, progress, allow)
             entry["best_at_budget"].append(best_within_budget(out / folder / "evaluations.csv",
                                                               B))
             entry["best_psi"].append(s["best_psi"])
@@ -936,7 +968,8 @@ def _run_comparison(cfg, out, runner, resume, progress, source, quick):
              "max_evaluations": B,
              "wall_s": round(sum(sum(r["wall_s"]) for r in table), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "units": UNITS, "algorithms": table}
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "algorithms": table}
     write_text_atomic(out / "report.md", report.comparison_report(study, table))
     _write_json(out / "study.json", study)
     return study
@@ -991,7 +1024,7 @@ def _run_check(cfg, out, progress, source, quick):
                "paper": {"solved_share": report.PAPER_NOTES["check_share"],
                          "source": "SPEC §5 (paper Sect. 3, eq. 22)"},
                "seeds": seeds, "wall_s": round(time.perf_counter() - t0, 3),
-               "machine": machine_description(),
+               "machine": machine_description(), "provenance": provenance(),
                "units": {"x, cost, rel_error": "dimensionless",
                          "generation index": "list position; 0 = initial population"}}
     write_text_atomic(out / "report.md", report.check_report(summary))
@@ -1017,14 +1050,14 @@ def _run_benchmark(cfg, out, workers, progress, source, quick):
                                                                  quick))
     study = {"name": cfg["name"], "kind": "benchmark", "status": "finished", "quick": quick,
              "options": options, "wall_s": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "units": UNITS,
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
              "best": {k: rows[0][k] for k in ("height", "width", "psi")}}
     _write_json(out / "study.json", study)
     return study
 
 
 def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=print,
-              source=None, quick=False):
+              source=None, quick=False, allow_provenance_change=False):
     """Run the resolved study ``cfg`` into ``out_dir`` (see the module docstring).
 
     Parameters
@@ -1044,6 +1077,9 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
         The study file (recorded in ``config.yaml``).
     quick : bool
         Whether ``--quick`` was applied (recorded in the outputs).
+    allow_provenance_change : bool
+        Resume a checkpoint written by another peelshape version, commit, dirty state or
+        library version (:mod:`peelshape.provenance`); without it such a resume is refused.
 
     Returns
     -------
@@ -1053,7 +1089,8 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
     Raises
     ------
     RunError
-        For a folder that holds another run, or an unfinished run without ``resume``.
+        For a folder that holds another run, an unfinished run without ``resume``, or a
+        checkpoint of other software without ``allow_provenance_change``.
     """
     from ..evaluation import make_runner
 
@@ -1068,13 +1105,17 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
     try:
         if kind == "optimize":
             spec = _spec_from(cfg, label=cfg["name"], source=source, quick=quick)
-            return _run_optimisation(spec, out, runner, resume, progress)
+            return _run_optimisation(spec, out, runner, resume, progress,
+                                     allow_provenance_change)
         if kind == "family":
-            return _run_family(cfg, out, runner, resume, progress, source, quick)
+            return _run_family(cfg, out, runner, resume, progress, source, quick,
+                               allow_provenance_change)
         if kind == "pareto":
-            return _run_pareto(cfg, out, runner, resume, progress, source, quick)
+            return _run_pareto(cfg, out, runner, resume, progress, source, quick,
+                               allow_provenance_change)
         if kind == "comparison":
-            return _run_comparison(cfg, out, runner, resume, progress, source, quick)
+            return _run_comparison(cfg, out, runner, resume, progress, source, quick,
+                                   allow_provenance_change)
         raise ValueError(f"unknown study kind {kind!r}")
     finally:
         runner.close()
