@@ -106,3 +106,16 @@ def test_dask_local_cluster_gives_the_same_result(serial_run):
         assert runner.map(square, [6]) == [36]  # closing the remote client kept the cluster
     np.testing.assert_array_equal(Xd, X)
     np.testing.assert_array_equal(Fd, F)
+
+
+def test_more_workers_than_cores_warns():
+    import warnings
+
+    from peelshape.evaluation import OversubscriptionWarning, cpu_cores
+
+    n = cpu_cores() + 1
+    with pytest.warns(OversubscriptionWarning, match=f"{n} workers on {n - 1} CPU cores"):
+        make_runner(n).close()  # the pool starts no process before the first map
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OversubscriptionWarning)
+        make_runner(cpu_cores()).close()

@@ -289,3 +289,17 @@ def test_repair_mode_records_feasible_designs():
     # feasible designs pass unchanged
     Xf = designs(2)
     np.testing.assert_array_equal(evaluate(problem, Xf)["X_eval"], Xf)
+
+
+@pytest.mark.parametrize("d, expected", [
+    ({"strip": {"heigth": [10.0, 10.0], "width": [10.0, 10.0]}},
+     "strip: unknown key(s) ['heigth'], missing ['height']"),
+    ({"strip": {"width": [10.0, 10.0]}}, "strip: missing ['height']"),
+    ({"strip": {"height": [10.0, 10.0], "width": [10.0, 10.0]}, "solver": {"du_maxx": 1}},
+     "unknown solver key(s) ['du_maxx']"),
+])
+def test_setup_from_dict_names_a_misspelt_key(d, expected):
+    with pytest.raises(ValueError) as info:
+        PeelSetup.from_dict(d)
+    msg = str(info.value)
+    assert "\n" not in msg and expected in msg, msg

@@ -394,6 +394,13 @@ def test_bad_config_gives_one_clear_line(body, expected, tmp_path):
     ("kind: comparison\nalgorithms: [{name: nsga2}]\n", "not allowed"),
     ("kind: check\nproblem: {c_p: 1}\n", "problem: not used by a study of kind 'check'"),
     ("output: {compare_benchmark: [V]}\n", "two entries"),
+    ("algorithm: {name: ga, options: {pop_size: 0}}\n", "pop_size = 0: 'ga' needs an integer >= 1"),
+    ("algorithm: {name: de, options: {pop_size: -5}}\n",
+     "pop_size = -5: 'de' needs an integer >= 1"),
+    ("algorithm: {name: cmaes, options: {pop_size: 0}}\n",
+     "algorithm.options.pop_size = 0: expected an integer >= 1 or null"),
+    ("", "the study file is empty"),
+    ("  \n# only a comment\n", "the study file is empty"),
 ])
 def test_loader_rejects(body, expected):
     with pytest.raises(ConfigError) as info:
@@ -540,3 +547,50 @@ def test_every_result_file_records_provenance(quick_dir):
     assert {"optimize", "check", "family", "pareto", "comparison", "benchmark"} <= kinds
     for p in files:
         assert tuple(json.loads(p.read_text())["provenance"]) == PROVENANCE_KEYS, p
+
+
+
+# ---------------------------------------------------------------------------------------------
+# bad inputs: one line, at once, naming the file, key or option
+# ---------------------------------------------------------------------------------------------
+
+
+def _one_line_error(r):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("content", [b"", b"   \n\n", b"# nothing here\n",
+                                     b"\x7fELF\x02\x01\x01\x00\xff\xfe\x00\x93"],
+                         ids=["empty", "blank", "comment", "binary"])
+def test_empty_blank_or_binary_study_file_is_refused_at_once(content, tmp_path):
+    path = tmp_path / "study.yaml"
+    path.write_bytes(content)
+    t = time.perf_counter()
+    r = cli("run", path, "--out", tmp_path / "out", timeout=30)
+    seconds = time.perf_counter() - t
+    line = _one_line_error(r)
+    assert str(path) in line and ("empty" in line or "UTF-8" in line), line
+    assert seconds < 5, seconds  # an interpreter start; about 0.6 s on a quiet machine
+    assert not (tmp_path / "out").exists()
+
+
+def test_benchmark_refuses_zero_workers_and_an_unusable_mesh(tmp_path):
+    line = _one_line_error(cli("benchmark", "--workers", "0", "--out", tmp_path / "b0"))
+    assert "workers" in line and ">= 1" in line and "got 0" in line
+    assert not (tmp_path / "b0").exists()
+    line = _one_line_error(cli("benchmark", "--n-elements", "1", "--out", tmp_path / "b1",
+                               timeout=60))
+    assert "reference strip (III, III) did not detach with n_elements = 1" in line
+
+
+def test_dead_dask_scheduler_is_reported_within_seconds(tmp_path):
+    cfg = write_yaml(tmp_path / "d.yaml", "kind: optimize\ngenerations: 1\n")
+    t = time.perf_counter()
+    r = cli("run", cfg, "--quick", "--dask", "tcp://127.0.0.1:9", "--out", tmp_path / "o",
+            timeout=30)
+    seconds = time.perf_counter() - t
+    line = _one_line_error(r)
+    assert "no Dask scheduler answered at 'tcp://127.0.0.1:9' within 5 s" in line
+    assert seconds < 15, seconds

@@ -35,16 +35,16 @@ def _benchmark(args):
     return 0
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"peelshape: warning: {message}", file=sys.stderr)
+
+
 def _run(args):
     import warnings
 
     from .studies.config import ConfigWarning, load_config
     from .studies.runner import run_study
 
-    def one_line_warning(message, category, filename, lineno, file=None, line=None):
-        print(f"peelshape: warning: {message}", file=sys.stderr)
-
-    warnings.showwarning = one_line_warning
     with warnings.catch_warnings():
         warnings.simplefilter("always", ConfigWarning)
         cfg = load_config(args.file, quick=args.quick)
@@ -124,6 +124,9 @@ def main(argv=None):
     sc = sub.add_parser("schema", help="print the study-file schema (Markdown table)")
     sc.set_defaults(func=_schema)
     args = parser.parse_args(argv)
+    import warnings
+
+    warnings.showwarning = _one_line_warning  # warnings (config, workers) as one line
     try:
         return args.func(args)
     except ValueError as exc:  # bad configs (ConfigError), unusable folders (RunError), ...

@@ -28,6 +28,7 @@ import contextlib
 import multiprocessing
 import os
 import sys
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 __all__ = [
@@ -39,6 +40,8 @@ __all__ = [
     "ProcessRunner",
     "DaskRunner",
     "make_runner",
+    "cpu_cores",
+    "OversubscriptionWarning",
 ]
 
 #: Environment variables that size the thread pools of OpenMP, OpenBLAS and MKL (set while
@@ -152,10 +155,30 @@ class SerialRunner(Runner):
         return "SerialRunner()"
 
 
+class OversubscriptionWarning(UserWarning):
+    """More worker processes than CPU cores: peels share cores (no faster, more memory)."""
+
+
+def cpu_cores():
+    """CPU cores this process may run on (its affinity where the OS tells, else the count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def _check_workers(name, value):
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return value
+
+
+def _warn_oversubscribed(n_workers):
+    cores = cpu_cores()
+    if n_workers > cores:
+        warnings.warn(f"{n_workers} workers on {cores} CPU cores: they share the cores, no "
+                      f"faster than {cores} workers and with more memory",
+                      OversubscriptionWarning, stacklevel=3)
 
 
 class ProcessRunner(Runner):
@@ -175,6 +198,7 @@ class ProcessRunner(Runner):
 
     def __init__(self, n_workers=2):
         self.n_workers = _check_workers("n_workers", n_workers)
+        _warn_oversubscribed(self.n_workers)
         self._pool = ProcessPoolExecutor(
             max_workers=self.n_workers, mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker)
@@ -234,9 +258,16 @@ class DaskRunner(Runner):
         Scheduler address; None: a local cluster.
     n_workers : int
         Workers of the local cluster (ignored with an address).
+    connect_timeout : float
+        Seconds to wait for the scheduler at ``address``.
+
+    Raises
+    ------
+    ConnectionError
+        If no scheduler answers at ``address`` within ``connect_timeout``.
     """
 
-    def __init__(self, address=None, n_workers=2):
+    def __init__(self, address=None, n_workers=2, connect_timeout=5.0):
         from distributed import Client
 
         self.address = address
@@ -246,6 +277,7 @@ class DaskRunner(Runner):
             from distributed import LocalCluster
 
             self.n_workers = _check_workers("n_workers", n_workers)
+            _warn_oversubscribed(self.n_workers)
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
             environ.update({name: "1" for name in WORKER_VARIABLES})
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
@@ -256,7 +288,11 @@ class DaskRunner(Runner):
             if not isinstance(address, str) or not address:
                 raise ValueError(f"address must be a scheduler address string or None, "
                                  f"got {address!r}")
-            self._client = Client(address)
+            try:
+                self._client = Client(address, timeout=f"{connect_timeout:g}s")
+            except OSError as exc:  # TimeoutError included
+                raise ConnectionError(f"no Dask scheduler answered at {address!r} within "
+                                      f"{connect_timeout:g} s ({exc})") from None
             self.n_workers = max(1, len(self._client.scheduler_info().get("workers", {})))
         self._client.run(_init_worker)
 

@@ -344,13 +344,17 @@ class PeelSetup:
             raise ValueError(f"unknown setup key(s) {sorted(unknown)}; allowed: "
                              f"{sorted(allowed)}")
         sd = dict(d.get("strip", {}))
+        bad = sorted(set(sd) - {"height", "width", "length"})
+        missing = [k for k in ("height", "width") if k not in sd]
+        if bad or missing:
+            what = ", ".join(([f"unknown key(s) {bad}"] if bad else [])
+                             + ([f"missing {missing}"] if missing else []))
+            raise ValueError(f"strip: {what}; allowed: height, width (both required), length")
         L = units.nondimensional(sd.pop("length", 200.0), "length", "strip.length")
         conv = lambda v, n: (v if callable(v) else [units.nondimensional(x, "length",
                                                                         f"strip.{n}")
                                                     for x in v])
         strip = Strip(conv(sd.pop("height"), "height"), conv(sd.pop("width"), "width"), L)
-        if sd:
-            raise ValueError(f"unknown strip key(s) {sorted(sd)}; allowed: height, width, length")
         md = dict(d.get("material", {}))
         if "E" in md:
             E = units.nondimensional(md["E"], "stress", "material.E")

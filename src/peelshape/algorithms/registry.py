@@ -58,7 +58,7 @@ from peelshape.operators import (
     PaperSampling,
 )
 
-__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "make_algorithm"]
+__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "SIZE_OPTIONS", "make_algorithm"]
 
 
 def _sampling(o):
@@ -139,6 +139,25 @@ ALGORITHMS = {
                        **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
 }
 
+#: Size options of the pymoo algorithms -> least allowed value (PaperGA checks its own).
+SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
+                "restarts": 0}
+
+
+def _check_sizes(name, defaults, options):
+    """Population sizes and counts: integers at least :data:`SIZE_OPTIONS` (None where the
+    default is None)."""
+    for key, least in SIZE_OPTIONS.items():
+        if key not in options or key not in defaults:
+            continue
+        value = options[key]
+        if value is None and defaults[key] is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+            allowed = f"an integer >= {least}" + (" or null" if defaults[key] is None else "")
+            raise ValueError(f"{key} = {value!r}: {name!r} needs {allowed}")
+
+
 #: name -> allowed option names (``n_gen`` for all).
 ALGORITHM_OPTIONS = {name: tuple(sorted(set(d) | {"n_gen"}))
                      for name, (_, d, _) in ALGORITHMS.items()}
@@ -167,8 +186,8 @@ def make_algorithm(name, problem, options=None):
     Raises
     ------
     ValueError
-        Unknown name or option (naming the allowed ones), an objective count the algorithm
-        does not handle, or ``cmaes`` on a constrained problem without ``repair=True``.
+        Unknown name or option (naming the allowed ones), a population size or count below
+        :data:`SIZE_OPTIONS`, an objective count the algorithm does not handle, or ``cmaes`` on a constrained problem without ``repair=True``.
 
     Notes
     -----
@@ -191,6 +210,7 @@ def make_algorithm(name, problem, options=None):
         raise ValueError(f"{name!r} is single-objective, the problem has n_obj={n_obj}")
     if objectives == "multi" and n_obj < 2:
         raise ValueError(f"{name!r} is multi-objective, the problem has n_obj={n_obj}")
+    _check_sizes(name, defaults, options)
     merged = {**defaults, **{k: v for k, v in options.items() if k != "n_gen"}}
     algorithm = builder(problem, merged)
     n_gen = options.get("n_gen")

@@ -16,12 +16,12 @@ import csv
 import json
 import platform
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from .. import geometry
+from ..evaluation import make_runner
 from ..provenance import provenance
 from ..simulate import PeelSetup, Strip, simulate
 
@@ -31,6 +31,10 @@ CSV_COLUMNS = ("height", "width", "c_H", "psi", "ext_norm", "int_norm", "c_norm"
 UNITS = {"length": "L0 = 1 nm", "energy": "E*L0^3", "force": "E*L0^2", "E": "2 GPa"}
 #: Lifts at which the reference strip's deformed shape is stored.
 SNAPSHOT_U = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
+
+
+class BenchmarkError(ValueError):
+    """The benchmark cannot be normalised (its reference strip did not detach)."""
 
 
 def benchmark_setup(height, width, **options):
@@ -64,7 +68,8 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
     ----------
     out_dir : path
     workers : int
-        Processes (1 = serial in this process).
+        Processes (1 = serial in this process); an integer >= 1
+        (:func:`peelshape.evaluation.make_runner`).
     progress : callable or None
         Called with one line per shape.
     **options
@@ -74,20 +79,28 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
     -------
     list of dict
         The CSV rows (sorted by psi).
+
+    Raises
+    ------
+    BenchmarkError
+        If the reference strip (III, III) does not detach with these settings.
+    ValueError
+        For ``workers`` that is not an integer >= 1.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     jobs = [(h, w, options) for h in FAMILIES for w in FAMILIES]
     t0 = time.perf_counter()
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            results = list(pool.map(_peel_one, jobs))
-    else:
-        results = [_peel_one(j) for j in jobs]
+    with make_runner(workers) as runner:  # validates workers (an integer >= 1)
+        out.mkdir(parents=True, exist_ok=True)
+        results = runner.map(_peel_one, jobs)
     by = {(h, w): (c_H, r, dt) for h, w, c_H, r, dt in results}
     ref = by[("III", "III")][1]
     if ref.status != "detached":
-        raise RuntimeError(f"the reference strip did not detach: {ref.reason}")
+        settings = ", ".join(f"{k} = {v!r}" for k, v in sorted(options.items())) \
+            or "the default settings"
+        raise BenchmarkError(f"the reference strip (III, III) did not detach with {settings} "
+                             f"({ref.reason}): every shape is normalised by it; use settings "
+                             "under which it detaches (defaults: n_elements 200, du_max 0.1)")
     rows = []
     for (h, w), (c_H, r, dt) in by.items():
         e = r.external_work / ref.external_work

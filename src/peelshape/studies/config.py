@@ -99,8 +99,8 @@ def parse_yaml(text, source="<config>"):
         what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(f"{source}{where}: not valid YAML ({what})") from None
     if data is None:
-        data = _LineDict()
-        data.lines = {}
+        raise ConfigError(f"{source}: the study file is empty (no keys); a study needs at "
+                          "least 'kind:' (see peelshape schema)")
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a study file must be a mapping of keys, got "
                           f"{type(data).__name__}")
@@ -384,8 +384,9 @@ def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
         if d is None:  # int or null (population sizes)
             if value is not None and (isinstance(value, bool)
                                       or not isinstance(value, numbers.Integral) or value < 1):
-                ctx.fail(p, f"expected an integer >= 1 or null, got {_type_name(value)}",
-                         value, ln)
+                got = "" if isinstance(value, numbers.Integral) and not isinstance(value, bool) \
+                    else f", got {_type_name(value)}"
+                ctx.fail(p, f"expected an integer >= 1 or null{got}", value, ln)
         elif isinstance(d, bool):
             if not isinstance(value, bool):
                 ctx.fail(p, f"expected true or false, got {_type_name(value)}", value, ln)
@@ -677,9 +678,12 @@ def load_config(path, quick=False):
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{source}: cannot read the study file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{source}: not a text study file (byte {exc.start} is not UTF-8); "
+                          "a study file is YAML text") from None
     data = parse_yaml(text, source)
     return resolve_config(data, source=source, base_dir=path.parent, quick=quick,
                           name_default=path.stem)
