@@ -172,14 +172,17 @@ def test_non_finite_cost_counts_as_failed(problem):
 
 
 def test_unrepresentable_geometry_is_a_failed_peel(monkeypatch):
-    # |H'| >= 2 raises ValueError in the simulator: a failed peel, not an exception
-    record = peel_design(((8.0, 40.0), (150.0, 150.0), 10.0, 5.0, 4, {}, "numpy"))
-    assert record["status"] == STATUS_FAILED and set(record) == set(PEEL_KEYS)
-    assert all(np.isfinite(v) for v in record.values())
+    # |H'| >= 2 raises GeometryError in the simulator: a failed peel, not an exception
+    from peelshape.errors import GeometryError
+
+    for backend in ("numpy", "numba"):
+        record = peel_design(((8.0, 40.0), (150.0, 150.0), 10.0, 5.0, 4, {}, backend))
+        assert record["status"] == STATUS_FAILED and set(record) == set(PEEL_KEYS)
+        assert all(np.isfinite(v) for v in record.values())
     problem = WeightedPeelProblem(SPACE, **COARSE)
 
     def raising(setup):
-        raise ValueError("not representable")
+        raise GeometryError("not representable")
 
     monkeypatch.setattr(peel_module, "simulate", raising)
     out = evaluate(problem, designs(2))
@@ -303,3 +306,34 @@ def test_setup_from_dict_names_a_misspelt_key(d, expected):
         PeelSetup.from_dict(d)
     msg = str(info.value)
     assert "\n" not in msg and expected in msg, msg
+
+
+def test_only_the_models_geometry_error_is_a_failed_design(monkeypatch):
+    from peelshape.errors import GeometryError
+    from peelshape.problems.peel import STATUS_DEFECT
+
+    problem = WeightedPeelProblem(SPACE, **COARSE)
+
+    def geometry(setup):
+        raise GeometryError("not representable")
+
+    monkeypatch.setattr(peel_module, "simulate", geometry)
+    out = evaluate(problem, designs(2))
+    np.testing.assert_array_equal(out["status"], STATUS_FAILED)
+    assert problem.n_defects == 0
+
+    def bug(setup):
+        raise ZeroDivisionError("float division by zero\nsecond line")
+
+    monkeypatch.setattr(peel_module, "simulate", bug)
+    record = peel_design(problem.job(designs(1)[0]))
+    assert record["status"] == STATUS_DEFECT
+    assert record["defect"] == "ZeroDivisionError: float division by zero"
+    out = evaluate(problem, designs(3))
+    np.testing.assert_array_equal(out["status"], STATUS_DEFECT)
+    np.testing.assert_array_equal(out["G"][:, -1], 1.0)  # infeasible, like a failed peel
+    np.testing.assert_array_equal(out["F"], FAILED_COST)
+    assert problem.n_defects == 3
+    assert problem.defect_messages == ("ZeroDivisionError: float division by zero",) * 3
+    # the count travels with the problem (checkpoints)
+    assert pickle.loads(pickle.dumps(problem)).n_defects == 3

@@ -594,3 +594,82 @@ def test_dead_dask_scheduler_is_reported_within_seconds(tmp_path):
     line = _one_line_error(r)
     assert "no Dask scheduler answered at 'tcp://127.0.0.1:9' within 5 s" in line
     assert seconds < 15, seconds
+
+
+# ---------------------------------------------------------------------------------------------
+# defects are not failed designs; a failed refined check is said
+# ---------------------------------------------------------------------------------------------
+
+
+def _defective_map(kinds):
+    """A SerialRunner.map that turns the first peels of every batch into ``kinds``
+    ("defect": a peel that raised, "failed": a design the model rejected)."""
+    from peelshape.problems.peel import STATUS_DEFECT, STATUS_FAILED, _not_detached
+
+    def map_(self, fn, items):
+        out = [fn(item) for item in items]
+        if len(out) > len(kinds):
+            for j, kind in enumerate(kinds):
+                if kind == "defect":
+                    out[j] = dict(_not_detached(status=STATUS_DEFECT),
+                                  defect="KeyError: 'boom'")
+                else:
+                    out[j] = _not_detached(status=STATUS_FAILED)
+        return out
+
+    return map_
+
+
+def _log_rows(folder):
+    return list(csv.DictReader(line for line in (folder / "log.csv").read_text().splitlines()
+                               if not line.startswith("#")))
+
+
+def test_a_run_whose_failures_are_defects_stops(tmp_path, monkeypatch):
+    from peelshape.evaluation import SerialRunner
+    from peelshape.studies.runner import RunError
+
+    cfg = load_config(write_yaml(tmp_path / "d.yaml", "kind: optimize\ngenerations: 3\n"),
+                      quick=True)
+    monkeypatch.setattr(SerialRunner, "map", _defective_map(["defect"]))
+    with pytest.raises(RunError) as info:
+        run_study(cfg, tmp_path / "run", progress=quiet, quick=True)
+    msg = str(info.value)
+    assert "\n" not in msg and "generation 0" in msg and "KeyError: 'boom'" in msg
+    assert "the run stops" in msg and not (tmp_path / "run" / "summary.json").exists()
+    assert int(_log_rows(tmp_path / "run")[0]["defects"]) == 1
+
+
+def test_defects_among_failed_designs_are_counted_and_reported(tmp_path, monkeypatch):
+    from peelshape.evaluation import SerialRunner
+
+    cfg = load_config(write_yaml(tmp_path / "d.yaml", "kind: optimize\ngenerations: 3\n"),
+                      quick=True)
+    monkeypatch.setattr(SerialRunner, "map", _defective_map(["failed", "defect"]))
+    lines = []
+    s = run_study(cfg, tmp_path / "run", progress=lines.append, quick=True)
+    per_gen = [int(r["defects"]) for r in _log_rows(tmp_path / "run")]
+    assert len(per_gen) == 4 and all(k >= 1 for k in per_gen)
+    assert s["defects"] == sum(per_gen) and s["defect_messages"][0] == "KeyError: 'boom'"
+    said = [line for line in lines if "raised an error (a defect" in line]
+    assert len(said) == 4 and "KeyError: 'boom'" in said[0]
+
+
+def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
+    from peelshape.studies import runner
+
+    cfg = load_config(write_yaml(tmp_path / "r.yaml", "kind: optimize\ngenerations: 1\n"),
+                      quick=True)
+    lines = []
+    s = run_study(cfg, tmp_path / "ok", progress=lines.append, quick=True)
+    check = s["refined_check"]
+    assert check["limit"] == 0.005 and check["delta"] == s["refined"]["rel_diff"]
+    assert check["passed"] == (abs(check["delta"]) <= 0.005)
+    assert any("refined re-peel check failed" in line for line in lines) != check["passed"]
+    monkeypatch.setattr(runner, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
+    lines = []
+    s = run_study(cfg, tmp_path / "fail", progress=lines.append, quick=True)
+    assert s["refined_check"]["passed"] is False and s["refined_check"]["limit"] == 1e-300
+    said = [line for line in lines if "refined re-peel check failed" in line]
+    assert len(said) == 1 and "%" in said[0]
+    assert "limit: FAILED" in (tmp_path / "fail" / "report.md").read_text()

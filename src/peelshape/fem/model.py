@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import GeometryError
 from ..physics import adhesion as vdw
 from ..physics import beam
 
@@ -88,7 +89,7 @@ def reference_axis(S, H, r_eq, sections="vertical"):
     slope = np.abs(0.5 * np.diff(H) / dS)
     if np.any(slope >= 1.0):
         e = int(np.argmax(slope))
-        raise ValueError(
+        raise GeometryError(
             f"height: |dH/dS| must be < 2 everywhere (the reference axis Y = r_eq + H/2 needs "
             f"|dY/dS| < 1), got |dH/dS| = {2 * slope[e]:.4g} on S in [{S[e]:.4g}, {S[e + 1]:.4g}]")
     theta = np.zeros_like(S)
@@ -96,7 +97,7 @@ def reference_axis(S, H, r_eq, sections="vertical"):
         Y = r_eq + 0.5 * H * np.cos(theta)
         dY = np.diff(Y)
         if np.any(np.abs(dY) >= dS):
-            raise ValueError("height: the normal-section reference axis is too steep")
+            raise GeometryError("height: the normal-section reference axis is too steep")
         dX = np.sqrt(dS**2 - dY**2)
         if sections == "normal":
             t_el = np.arctan2(dY, dX)

@@ -18,7 +18,12 @@ Constraint layout (``G <= 0`` feasible, ``n_ieq_constr = space.n_constr + 1``)::
     G[:, -1]    the quasi-static peel (SPEC §4 "a posteriori"):
                 -1.0  the peel reached detachment          (status 0, STATUS_DETACHED)
                  1.0  the peel failed, or the model cannot (status 1, STATUS_FAILED)
-                      represent the design (ValueError, e.g. |H'| >= 2)
+                      represent the design (GeometryError, e.g. |H'| >= 2)
+                 1.0  the peel raised any other exception: (status 3, STATUS_DEFECT)
+                      a defect of the program, not a
+                      property of the design (counted in
+                      ``problem.n_defects``, first messages in
+                      ``problem.defect_messages``)
                  0.0  not peeled: the geometric columns    (status 2, STATUS_SKIPPED)
                       already show the violation
                  1.0  not peeled: the design leaves the    (status 2, STATUS_SKIPPED)
@@ -32,7 +37,7 @@ given.
 Extra ``out`` keys, one value per individual (pymoo stores them as float64; read them with
 ``pop.get(key)``): ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (energies, E L0^3), ``ext_norm``,
 ``int_norm``, ``c_norm`` (normalised by the reference), ``u_inf`` (lift at detachment),
-``P_max`` (largest peel force), ``status`` (0, 1, 2 as above), ``n_newton`` (linear solves),
+``P_max`` (largest peel force), ``status`` (0, 1, 2, 3 as above), ``n_newton`` (linear solves),
 and ``X_eval`` (n_var values: the genome that was evaluated). Sentinels: a design that did not
 detach has all six energies 0.0 (a detached peel has strictly positive ones); ``u_inf`` and
 ``P_max`` hold the lift and force reached by a failed peel, 0.0 if none ran; ``n_newton`` is 0
@@ -50,6 +55,7 @@ from typing import NamedTuple
 import numpy as np
 from pymoo.core.problem import Problem
 
+from peelshape.errors import GeometryError
 from peelshape.evaluation import SerialRunner, limit_threads
 from peelshape.geometry import DesignSpace
 from peelshape.operators.kernels import repair_designs
@@ -60,6 +66,7 @@ __all__ = [
     "STATUS_DETACHED",
     "STATUS_FAILED",
     "STATUS_SKIPPED",
+    "STATUS_DEFECT",
     "PEEL_KEYS",
     "EXTRA_KEYS",
     "REFERENCE_HEIGHT",
@@ -79,13 +86,16 @@ __all__ = [
 FAILED_COST = 1e6
 
 #: ``out["status"]`` codes.
-STATUS_DETACHED, STATUS_FAILED, STATUS_SKIPPED = 0, 1, 2
+STATUS_DETACHED, STATUS_FAILED, STATUS_SKIPPED, STATUS_DEFECT = 0, 1, 2, 3
 
 #: Last G column per outcome (see the module docstring).
-_PEEL_G = {STATUS_DETACHED: -1.0, STATUS_FAILED: 1.0, STATUS_SKIPPED: 0.0}
+_PEEL_G = {STATUS_DETACHED: -1.0, STATUS_FAILED: 1.0, STATUS_SKIPPED: 0.0, STATUS_DEFECT: 1.0}
+
+#: Defect messages a problem keeps (the count goes on).
+MAX_DEFECT_MESSAGES = 10
 _PEEL_G_OUT_OF_BOX = 1.0
 
-#: Keys of the record :func:`peel_design` returns.
+#: Keys of the record :func:`peel_design` returns (a defect's record also has ``defect``).
 PEEL_KEYS = ("status", "Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max", "n_newton")
 
 #: Extra ``out`` keys of the peel problems (besides F, G and X_eval).
@@ -174,20 +184,25 @@ def peel_design(job):
     Returns
     -------
     dict
-        Keys :data:`PEEL_KEYS`, plain floats and ints: ``status`` 0 (detached) or 1 (failed:
+        Keys :data:`PEEL_KEYS`, plain floats and ints: ``status`` 0 (detached), 1 (failed:
         the peel did not reach detachment, gave non-finite energies, or the model cannot
-        represent the geometry), the energies ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (0.0 when
-        not detached), ``u_inf``, ``P_max``, ``n_newton``.
+        represent the geometry, :class:`~peelshape.errors.GeometryError`) or 3 (a defect:
+        any other exception, whose ``"TypeName: message"`` is in the extra key ``defect``),
+        the energies ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (0.0 when not detached),
+        ``u_inf``, ``P_max``, ``n_newton``.
     """
     job = PeelJob(*job)
     try:
         result = simulate(peel_setup(*job))
-    except ValueError:  # the geometry cannot be represented (e.g. |H'| >= 2)
+    except GeometryError:  # the model cannot represent the design (e.g. |H'| >= 2)
         return _not_detached()
-    except (ArithmeticError, np.linalg.LinAlgError):
-        # simulate() reports physical failures as a status; an arithmetic error escaping it
-        # is a defect, but it must not stop an optimisation: the design counts as failed
-        return _not_detached()
+    except Exception as exc:  # noqa: BLE001 - simulate() reports physical failures as a
+        # status: anything escaping it is a defect of the program, returned (not raised) so
+        # that one bad peel does not take a worker pool down; the caller decides
+        record = _not_detached(status=STATUS_DEFECT)
+        text = str(exc).splitlines()
+        record["defect"] = f"{type(exc).__name__}: {text[0] if text else ''}"
+        return record
     energies = (result.external_work, result.max_internal_energy, result.contact_energy)
     if result.status != "detached" or not all(math.isfinite(e) and e > 0 for e in energies):
         return _not_detached(result.u_detach, result.max_peel_force, result.n_newton)
@@ -407,6 +422,15 @@ class PeelProblem(Problem):
     def __setstate__(self, state):
         self.__dict__.update(state)
 
+    #: Peels of this problem that raised a defect (status 3), and their first messages.
+    n_defects = 0
+    defect_messages = ()
+
+    def _count_defect(self, message):
+        self.n_defects += 1
+        if len(self.defect_messages) < MAX_DEFECT_MESSAGES:
+            self.defect_messages = self.defect_messages + (message,)
+
     @property
     def reference(self):
         """``(ref_external_work, ref_max_internal_energy, ref_contact_energy)``."""
@@ -446,6 +470,8 @@ class PeelProblem(Problem):
             records = runner.map(peel_design, [self.job(X_eval[i]) for i in idx])
             for i, rec in zip(idx, records):
                 status[i] = rec["status"]
+                if rec["status"] == STATUS_DEFECT:
+                    self._count_defect(rec["defect"])
                 for key in raw:
                     raw[key][i] = rec[key]
                 n_newton[i] = rec["n_newton"]
@@ -468,9 +494,10 @@ class PeelProblem(Problem):
             for values in [raw["Pi_ext"], raw["Pi_int_max"], raw["Pi_c"], *norm.values()]:
                 values[bad] = 0.0
 
-        g_peel = np.select([status == STATUS_DETACHED, status == STATUS_FAILED],
-                           [_PEEL_G[STATUS_DETACHED], _PEEL_G[STATUS_FAILED]],
-                           _PEEL_G[STATUS_SKIPPED])
+        g_peel = np.select([status == STATUS_DETACHED, status == STATUS_FAILED,
+                            status == STATUS_DEFECT],
+                           [_PEEL_G[STATUS_DETACHED], _PEEL_G[STATUS_FAILED],
+                            _PEEL_G[STATUS_DEFECT]], _PEEL_G[STATUS_SKIPPED])
         g_peel[(status == STATUS_SKIPPED) & ~in_box & np.all(G_geo <= 0.0, axis=1)] = \
             _PEEL_G_OUT_OF_BOX
         out["F"] = F

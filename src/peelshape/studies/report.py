@@ -210,9 +210,13 @@ def run_report(summary):
               f"(relative difference to the run's value {summary['repeel']['rel_diff']:.1e})"]
     ref = summary.get("refined")
     if ref:
+        check = summary.get("refined_check") or {"limit": 0.005, "passed": None}
+        diff = (f"{100 * ref['rel_diff']:+.3f} %" if ref.get("rel_diff") is not None
+                else f"- ({ref.get('status', 'not detached')})")
+        verdict = {True: "passed", False: "FAILED", None: "-"}[check.get("passed")]
         lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, du_max = {ref['du_max']:g}): "
-                     f"Psi = {fmt(ref['psi'], 6)}, relative difference "
-                     f"{100 * ref['rel_diff']:+.3f} % (issue 4 asks for < 0.5 %)")
+                     f"Psi = {fmt(ref['psi'], 6)}, relative difference {diff}; check against "
+                     f"the {100 * check['limit']:g} % limit: {verdict}")
     if row and row["section"] in ("4.2", "4.5"):
         lines.append(f"- paper's description of the shape: {PAPER_NOTES['shape']}"
                      if row["section"] == "4.2" else

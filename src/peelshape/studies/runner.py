@@ -17,8 +17,11 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
     - ``summary.json``     fixed keys (:data:`SUMMARY_KEYS`) and more, among them
       ``provenance`` (:func:`peelshape.provenance.provenance`: version, git commit, library
       versions) and ``provenance_earlier`` (those of earlier segments, if a resume was
-      allowed across a change); written last: its presence with ``"status": "finished"``
-      marks a finished run
+      allowed across a change), ``defects`` and ``defect_messages`` (peels that raised an
+      error: see ``log.csv``), with ``output.refine_check`` ``refined`` (the best design
+      re-peeled with 2 n_el_h and du_max / 2) and ``refined_check`` (``delta``, ``limit`` =
+      :data:`REFINED_CHECK_LIMIT`, ``passed``; a failed check is also printed); written
+      last: its presence with ``"status": "finished"`` marks a finished run
     - ``report.md``        the result next to the paper's (SPEC §6)
     - ``checkpoint.pkl``   while running (deleted at the end)
 ``family``
@@ -43,7 +46,10 @@ population's feasible designs), ``feasible_share`` (share of this generation's e
 CV = 0: geometry within bounds and the peel detached), ``repair_fallbacks`` (PaperGA: retry
 budgets exhausted, SPEC §5; GA / DE / PSO: last resorts of the DesignRepair, curvature shrink or
 volume move; CMA-ES: the same for the problem's repair), ``repaired`` (designs a repair
-changed), ``elapsed_s``; for three objectives ``n_nondominated`` and ``hypervolume`` (of the
+changed), ``defects`` (peels of this generation that raised an exception other than the
+model's :class:`~peelshape.errors.GeometryError`: program defects, not failed designs; a
+generation whose failures are all defects stops the run with the message, otherwise each is
+reported on the console and counted in ``summary.json``), ``elapsed_s``; for three objectives ``n_nondominated`` and ``hypervolume`` (of the
 population's feasible non-dominated designs, reference point :data:`HV_REFERENCE`) replace the
 costs.
 
@@ -103,10 +109,14 @@ SUMMARY_KEYS = ("best_psi", "ext_norm", "int_norm", "c_norm", "volume_ratio", "u
 PARAMETER_KEYS = ("c_p", "c_c", "V_max", "contact_length", "n_el_opt", "n_el_h", "du_max")
 
 LOG_COLUMNS = ("generation", "evaluations", "best_cost", "median_cost", "feasible_share",
-               "repair_fallbacks", "repaired", "elapsed_s")
+               "repair_fallbacks", "repaired", "defects", "elapsed_s")
 LOG_COLUMNS_MO = ("generation", "evaluations", "n_nondominated", "hypervolume",
-                  "feasible_share", "repair_fallbacks", "repaired", "elapsed_s")
+                  "feasible_share", "repair_fallbacks", "repaired", "defects", "elapsed_s")
 EVAL_COLUMNS = ("evaluation", "generation", "cost", "feasible", "status")
+
+#: Largest relative difference of the refined re-peel's Psi (2 n_el_h, du_max / 2) from the
+#: run's re-peel for the mesh to count as converged (``summary["refined_check"]``).
+REFINED_CHECK_LIMIT = 0.005
 
 #: Hypervolume reference point in the F space of SPEC §4.
 HV_REFERENCE = (0.0, 3.0, 0.0)
@@ -352,9 +362,11 @@ def _generation_row(spec, algorithm, state, generation, elapsed):
     cv_ok = (np.asarray(off.get("CV"), dtype=float).reshape(-1) <= 0
              if off is not None and len(off) else np.zeros(0, dtype=bool))
     fallbacks, repaired = _repair_counts(algorithm, state, off)
+    n_defects = int(getattr(algorithm.problem, "n_defects", 0))
     row = {"generation": generation, "evaluations": n_eval,
            "feasible_share": float(cv_ok.mean()) if len(cv_ok) else 0.0,
            "repair_fallbacks": int(fallbacks), "repaired": int(repaired),
+           "defects": n_defects - state.get("defects_seen", 0),
            "elapsed_s": round(float(elapsed), 3)}
     if spec.multi:
         idx = _front(pop)
@@ -424,6 +436,35 @@ def _progress_line(spec, row, seg, n_total_gen):
 
 def _config_dict(spec):
     return yaml.safe_load(dump_config(spec.config))
+
+
+def _check_defects(spec, algorithm, state, row, progress):
+    """Report this generation's defects; stop the run if its failures are all defects.
+
+    Raises
+    ------
+    RunError
+        When the generation has defects and no peel that failed for a physical reason (the
+        checkpoint of the previous generation is kept).
+    """
+    from ..problems.peel import STATUS_FAILED
+
+    k = row["defects"]
+    if not k:
+        return
+    problem = algorithm.problem
+    messages = getattr(problem, "defect_messages", ()) or ("?",)
+    state["defects_seen"] = int(problem.n_defects)
+    off = algorithm.off
+    status = _individuals(off, "status") if off is not None and len(off) else None
+    physical = int(np.count_nonzero(status == STATUS_FAILED)) if status is not None else 0
+    what = (f"[{spec.label}] generation {row['generation']}: {k} peel(s) raised an error (a "
+            f"defect of the program, not a failed design; {problem.n_defects} in this run), "
+            f"first: {messages[0]}")
+    if physical == 0:
+        raise RunError(f"{what}; the run stops (its failures are defects), the checkpoint of "
+                       "the previous generation is kept")
+    progress(f"{what}; counted as failed designs, recorded in summary.json")
 
 
 def _check_provenance(spec, out, state, allow, progress):
@@ -503,8 +544,9 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
         generation = len(state["rows"])
         elapsed = elapsed0 + time.perf_counter() - t_start
         row = _generation_row(spec, algorithm, state, generation, elapsed)
-        state["rows"].append(row)
         append_csv(log_path, columns, [row])
+        _check_defects(spec, algorithm, state, row, progress)
+        state["rows"].append(row)
         if log_evals:
             ev = _eval_rows(algorithm, generation, len(state.setdefault("eval_rows", [])))
             state["eval_rows"].extend(ev)
@@ -512,7 +554,7 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
         state["elapsed"] = elapsed
         save_checkpoint(ckpt, state)
         progress(_progress_line(spec, row, seg, n_total_gen))
-    summary = _finish(spec, out, algorithm, state, t_start, elapsed0, runner)
+    summary = _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     if ckpt.exists():
         ckpt.unlink()
     return summary
@@ -630,7 +672,22 @@ def _write_front(out, spec, algorithm):
     return rows, idx, best
 
 
-def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
+def _refined_check(spec, summary, progress):
+    """``summary["refined_check"]`` from ``summary["refined"]``; a failure is printed."""
+    ref = summary["refined"]
+    delta = ref["rel_diff"]
+    passed = delta is not None and abs(delta) <= REFINED_CHECK_LIMIT
+    summary["refined_check"] = {"delta": delta, "limit": REFINED_CHECK_LIMIT, "passed": passed}
+    if not passed:
+        what = (f"Psi differs by {100 * delta:+.3f} %" if delta is not None else
+                f"the refined peel did not detach ({ref.get('status')})")
+        progress(f"[{spec.label}] warning: refined re-peel check failed: at n_el_h = "
+                 f"{ref['n_el_h']}, du_max = {ref['du_max']:g} {what} (limit "
+                 f"{100 * REFINED_CHECK_LIMIT:g} %): the mesh or the load step is too coarse "
+                 "for this design")
+
+
+def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
     problem = algorithm.problem
     space = problem.design_space
     _final_population(out, algorithm)
@@ -694,6 +751,8 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
         "reference": {"Pi_ext": ref[0], "Pi_int_max": ref[1], "Pi_c": ref[2]},
         "provenance": provenance(),
         "provenance_earlier": state.get("provenance_earlier", []),
+        "defects": int(getattr(problem, "n_defects", 0)),
+        "defect_messages": list(getattr(problem, "defect_messages", ())),
         "repeel": {"psi": psi, "status": res.status,
                    "rel_diff": abs(psi - best_psi_run) / abs(best_psi_run)},
         **extra,
@@ -717,6 +776,7 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
         except ValueError as exc:
             summary["refined"] = {"n_el_h": n2, "du_max": du2, "psi": None, "rel_diff": None,
                                   "status": str(exc)}
+        _refined_check(spec, summary, progress)
     bench = spec.output.get("compare_benchmark")
     if bench:
         h, w = bench
