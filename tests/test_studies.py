@@ -673,3 +673,79 @@ def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
     said = [line for line in lines if "refined re-peel check failed" in line]
     assert len(said) == 1 and "%" in said[0]
     assert "limit: FAILED" in (tmp_path / "fail" / "report.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# processes: a killed or terminated run leaves nothing behind
+# ---------------------------------------------------------------------------------------------
+
+
+def _children(pid):
+    """Live (not zombie) processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if fields[0] != "Z" and int(fields[1]) == pid:
+            out.append(int(entry.name))
+    return out
+
+
+def _alive(pids):
+    alive = []
+    for p in pids:
+        try:
+            stat = Path(f"/proc/{p}/stat").read_text()
+        except OSError:
+            continue
+        if stat.rsplit(")", 1)[1].split()[0] != "Z":
+            alive.append(p)
+    return alive
+
+
+def _start_long_run(tmp_path):
+    cfg = write_yaml(tmp_path / "long.yaml", "kind: optimize\nquick: {generations: 500}\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "peelshape.cli", "run", str(cfg), "--quick",
+                             "--workers", "2", "--out", str(out), "--no-plots"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    ckpt = out / "checkpoint.pkl"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.stderr.read()
+        if ckpt.exists() and _checkpoint_generations(ckpt) >= 2:
+            break
+        time.sleep(0.05)
+    else:
+        proc.kill()
+        pytest.fail("no second checkpoint within 60 s")
+    family = _children(proc.pid)
+    assert len(family) >= 2, family  # two pool workers (and the resource tracker)
+    return proc, out, family
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+def test_killed_or_terminated_run_leaves_no_process(sig, tmp_path):
+    proc, out, family = _start_long_run(tmp_path)
+    t0 = time.time()
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    while _alive(family) and time.time() - t0 < 10:
+        time.sleep(0.1)
+    assert _alive(family) == [], f"alive {time.time() - t0:.1f} s after the signal"
+    assert (out / "checkpoint.pkl").exists() and not (out / "summary.json").exists()
+    if sig == signal.SIGTERM:
+        # like Ctrl-C: one line with the resume hint, a non-zero exit, the checkpoint usable
+        assert proc.returncode == 128 + signal.SIGTERM, err
+        assert "SIGTERM" in err and "--resume" in err and "Traceback" not in err, err
+        assert _checkpoint_generations(out / "checkpoint.pkl") >= 2

@@ -35,6 +35,14 @@ def _benchmark(args):
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like the KeyboardInterrupt of a Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
     print(f"peelshape: warning: {message}", file=sys.stderr)
 
@@ -124,9 +132,12 @@ def main(argv=None):
     sc = sub.add_parser("schema", help="print the study-file schema (Markdown table)")
     sc.set_defaults(func=_schema)
     args = parser.parse_args(argv)
+    import signal
     import warnings
 
     warnings.showwarning = _one_line_warning  # warnings (config, workers) as one line
+    # SIGTERM (timeout, SLURM, systemd) stops a run like Ctrl-C: checkpoint kept, resume hint
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return args.func(args)
     except ValueError as exc:  # bad configs (ConfigError), unusable folders (RunError), ...
@@ -139,10 +150,14 @@ def main(argv=None):
     except OSError as exc:  # an output folder that cannot be written, ...
         print(f"peelshape: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("peelshape: interrupted; continue with the same command and --resume",
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        print(f"peelshape: {'terminated (SIGTERM)' if terminated else 'interrupted'}; the "
+              "checkpoint is kept: continue with the same command and --resume",
               file=sys.stderr)
-        return 130
+        return 128 + signal.SIGTERM if terminated else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

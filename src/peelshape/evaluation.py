@@ -99,12 +99,45 @@ def limit_threads():
 _WORKER_LIMITS = []
 
 
-def _init_worker():
-    """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good."""
+#: Seconds between two looks of a pool worker at its parent.
+PARENT_POLL_S = 0.5
+
+
+def _exit_with_parent(parent_pid, interval=PARENT_POLL_S):
+    """Daemon thread of a pool worker: exit the process as soon as its parent is gone.
+
+    A parent killed with SIGKILL cannot stop its pool; an orphan is re-parented (to init or
+    a subreaper), so ``os.getppid()`` changes, and the worker ends itself (``os._exit``: no
+    clean-up that could wait on the dead parent).
+    """
+    import threading
+
+    def watch():
+        while os.getppid() == parent_pid:
+            threading.Event().wait(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="peelshape-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid=None):
+    """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good.
+
+    In a pool worker (``parent_pid`` given) also: exit when the parent dies
+    (:func:`_exit_with_parent`), and ignore SIGINT and SIGTERM, which the parent handles (a
+    Ctrl-C or a batch system's SIGTERM reaches the whole process group; the parent stops the
+    run, keeps its checkpoint and closes the pool).
+    """
     os.environ.update({name: "1" for name in WORKER_VARIABLES})
     limits = _threadpool_limits()
     if limits is not None:
         _WORKER_LIMITS.append(limits)
+    if parent_pid is not None:
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        _exit_with_parent(parent_pid)
 
 
 class Runner:
@@ -187,8 +220,9 @@ class ProcessRunner(Runner):
     Workers are started with the ``spawn`` method (a fresh interpreter: no state forked from
     a parent that may run threads, and the one-thread environment takes effect before numpy
     loads BLAS), lazily on the first ``map``, which sets :data:`THREAD_VARIABLES` while it
-    submits; each worker runs :func:`_init_worker` first. Scripts that use it need the usual
-    ``if __name__ == "__main__":`` guard.
+    submits; each worker runs :func:`_init_worker` first, which also makes it exit when this
+    process dies (even by SIGKILL) and leave SIGINT / SIGTERM to this process. Scripts that
+    use it need the usual ``if __name__ == "__main__":`` guard.
 
     Parameters
     ----------
@@ -201,7 +235,7 @@ class ProcessRunner(Runner):
         _warn_oversubscribed(self.n_workers)
         self._pool = ProcessPoolExecutor(
             max_workers=self.n_workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker)
+            initializer=_init_worker, initargs=(os.getpid(),))
 
     def map(self, fn, items):
         if self._pool is None:
