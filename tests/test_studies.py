@@ -141,7 +141,7 @@ def check_run_folder(out, multi=False):
     assert s["repeel"]["rel_diff"] < 1e-12
     for name in ("config.yaml", "log.csv", "population.npz", "best_peel.npz", "report.md"):
         assert (out / name).exists(), name
-    assert not (out / "checkpoint.pkl").exists()
+    assert (out / "checkpoint.pkl").exists()  # kept: the run can be extended
     log = (out / "log.csv").read_text().splitlines()
     assert log[0].startswith("# units")
     assert log[1].split(",")[:2] == ["generation", "evaluations"]
@@ -749,3 +749,81 @@ def test_killed_or_terminated_run_leaves_no_process(sig, tmp_path):
         assert proc.returncode == 128 + signal.SIGTERM, err
         assert "SIGTERM" in err and "--resume" in err and "Traceback" not in err, err
         assert _checkpoint_generations(out / "checkpoint.pkl") >= 2
+
+
+
+# ---------------------------------------------------------------------------------------------
+# files: permissions, foreign folders, free text, more generations
+# ---------------------------------------------------------------------------------------------
+
+
+def test_result_files_honour_the_umask(tmp_path):
+    cfg = write_yaml(tmp_path / "u.yaml", "kind: optimize\ngenerations: 1\n")
+    old = os.umask(0o022)
+    try:
+        run_study(load_config(cfg, quick=True), tmp_path / "run", progress=quiet, quick=True)
+    finally:
+        os.umask(old)
+    for name in ("report.md", "summary.json", "best_design.csv", "log.csv", "config.yaml",
+                 "population.npz"):
+        assert (tmp_path / "run" / name).stat().st_mode & 0o777 == 0o644, name
+
+
+def test_out_folder_with_files_but_no_run_is_refused(tmp_path):
+    cfg = write_yaml(tmp_path / "o.yaml", "kind: optimize\ngenerations: 1\n")
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "log.csv").write_text("my own data\n")
+    line = _one_line_error(cli("run", cfg, "--quick", "--out", out, "--no-plots"))
+    assert str(out) in line and "not empty and holds no run (log.csv)" in line
+    assert (out / "log.csv").read_text() == "my own data\n"
+    empty = tmp_path / "empty"
+    (empty / ".hidden").mkdir(parents=True)  # hidden entries do not count
+    run_study(load_config(cfg, quick=True), empty, progress=quiet, quick=True)
+    assert (empty / "summary.json").exists()
+
+
+def test_resume_allows_a_new_description(tmp_path):
+    cfg_path = write_yaml(tmp_path / "t.yaml", "kind: optimize\ngenerations: 3\n"
+                                               "description: first words\n")
+    out = tmp_path / "run"
+    _interrupted_run(load_config(cfg_path, quick=True), out)
+    write_yaml(cfg_path, "kind: optimize\ngenerations: 3\ndescription: better words\n")
+    s = run_study(load_config(cfg_path, quick=True), out, progress=quiet, resume=True,
+                  quick=True)
+    assert s["description"] == "better words" and s["segments"] == 2
+    assert "better words" in (out / "config.yaml").read_text()
+    # any other change is still refused
+    write_yaml(cfg_path, "kind: optimize\ngenerations: 3\nseed: 5\n")
+    with pytest.raises(ValueError, match="another config"):
+        run_study(load_config(cfg_path, quick=True), out, progress=quiet, resume=True,
+                  quick=True)
+
+
+def test_extended_run_equals_a_straight_run(tmp_path):
+    def cfg(n):
+        return load_config(write_yaml(tmp_path / f"g{n}.yaml", "kind: optimize\n"
+                                      f"quick: {{generations: {n}}}\n"), quick=True)
+
+    # the study name comes from the file: one name for both lengths
+    straight = run_study(dict(cfg(5), name="g"), tmp_path / "straight", progress=quiet,
+                         quick=True)
+    short = dict(cfg(2), name="g")
+    run_study(short, tmp_path / "ext", progress=quiet, quick=True)
+    # without --resume a larger generations is refused, with a hint
+    with pytest.raises(ValueError, match="extends a run with --resume"):
+        run_study(dict(cfg(5), name="g"), tmp_path / "ext", progress=quiet, quick=True)
+    lines = []
+    extended = run_study(dict(cfg(5), name="g"), tmp_path / "ext", progress=lines.append,
+                         resume=True, quick=True)
+    assert any("extending the run to 5 generations" in line for line in lines)
+    assert extended["generations"] == straight["generations"] == 5
+    assert extended["best_psi"] == straight["best_psi"]
+    assert extended["n_evaluations"] == straight["n_evaluations"]
+    for name in ("best_design.csv",):
+        assert (tmp_path / "ext" / name).read_bytes() == (tmp_path / "straight" / name) \
+            .read_bytes()
+    X0, F0 = _population(tmp_path / "straight")
+    X1, F1 = _population(tmp_path / "ext")
+    assert np.array_equal(X0, X1) and np.array_equal(F0, F1)
+    assert [int(r["generation"]) for r in _log_rows(tmp_path / "ext")] == list(range(6))

@@ -7,7 +7,9 @@ temporary file in the same folder, flushed and fsynced, then moved over the old 
 :func:`os.replace`: a process killed at any moment (even SIGKILL inside the write) leaves
 either the previous or the new checkpoint, never a torn one.
 
-A checkpoint is a cache of the run, not a result: it is deleted when the run has finished.
+A checkpoint is a cache of the run, not a result (git ignores it): the last one stays when the
+run has finished, so that the run can be extended to more generations. Files are written with
+the permissions the umask gives (as ``open`` would), not the temporary file's 0600.
 """
 
 from __future__ import annotations
@@ -28,11 +30,30 @@ CHECKPOINT_NAME = "checkpoint.pkl"
 FORMAT = 1
 
 
+def _umask():
+    """The process umask (read from /proc where possible: setting it is not thread-safe)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path, data):
-    """Write ``data`` (bytes) to ``path`` atomically (temporary file + ``os.replace``)."""
+    """Write ``data`` (bytes) to ``path`` atomically (temporary file + ``os.replace``).
+
+    The file gets the permissions of a plain ``open(path, "w")``: ``0o666`` less the umask
+    (the temporary file's private 0600 would otherwise stay).
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

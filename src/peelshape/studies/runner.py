@@ -23,7 +23,8 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
       :data:`REFINED_CHECK_LIMIT`, ``passed``; a failed check is also printed); written
       last: its presence with ``"status": "finished"`` marks a finished run
     - ``report.md``        the result next to the paper's (SPEC §6)
-    - ``checkpoint.pkl``   while running (deleted at the end)
+    - ``checkpoint.pkl``   every generation; kept at the end (not a result, ignored by git),
+      so that ``resume=True`` with a larger ``generations`` extends the run exactly
 ``family``
     one ``optimize`` run per member in ``out_dir/<member>/``; ``study.json`` and ``report.md``
 ``pareto``
@@ -54,7 +55,8 @@ population's feasible non-dominated designs, reference point :data:`HV_REFERENCE
 costs.
 
 Composite studies (family, pareto, comparison, benchmark) write ``study.json`` last (with
-``provenance``); its presence marks them finished. A finished run is never recomputed.
+``provenance``); its presence marks them finished. A finished run is never recomputed (it is
+extended, from its last checkpoint, when ``resume`` comes with a larger ``generations``).
 
 Long runs. The loop is driven here: ``algorithm.setup(problem, termination, seed)``, then
 ``while algorithm.has_next(): algorithm.next()``, and after every generation a log row, a
@@ -196,20 +198,62 @@ def _hms(seconds):
     return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
-def _check_config(out, cfg_text_dict):
-    """Refuse a folder that holds a run of another config."""
-    path = out / "config.yaml"
-    if not path.exists():
+#: Config keys that may change between the sessions of a run (free text).
+_FREE_KEYS = ("description",)
+
+#: What marks a folder as a run's (or a study's) folder.
+_RUN_MARKERS = ("config.yaml", CHECKPOINT_NAME, "summary.json", "study.json")
+
+
+def _check_out_folder(out):
+    """Refuse an existing non-empty folder that holds no run (hidden files aside)."""
+    if not out.is_dir() or any((out / m).exists() for m in _RUN_MARKERS):
         return
+    entries = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    if entries:
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise RunError(f"{out} is not empty and holds no run ({shown}); choose an empty or new "
+                       "--out")
+
+
+def _check_config(out, cfg_text_dict, resume=False):
+    """Refuse a folder that holds a run of another config.
+
+    A change of ``description`` (free text) is allowed; with ``resume`` also a larger
+    ``generations`` (the run is extended).
+
+    Returns
+    -------
+    dict
+        ``{"rewrite": bool, "extend": bool}``: whether config.yaml must be rewritten (an
+        allowed change) and whether ``generations`` grew.
+    """
+    path = out / "config.yaml"
+    same = {"rewrite": False, "extend": False}
+    if not path.exists():
+        return same
     try:
         old = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError):
-        return
+        return same
     if old == cfg_text_dict:
-        return
-    diff = _first_difference(old, cfg_text_dict)
-    raise RunError(f"{out} holds a run of another config ({diff}); choose another --out or "
-                   "delete the folder")
+        return same
+    new = cfg_text_dict
+    if isinstance(old, dict) and isinstance(new, dict):
+        free = set(_FREE_KEYS)
+        grown = (resume and isinstance(old.get("generations"), int)
+                 and isinstance(new.get("generations"), int)
+                 and new["generations"] > old["generations"])
+        if grown:
+            free.add("generations")
+        if {k: v for k, v in old.items() if k not in free} == \
+                {k: v for k, v in new.items() if k not in free}:
+            return {"rewrite": True, "extend": bool(grown)}
+    diff = _first_difference(old, new)
+    hint = (" (a larger generations extends a run with --resume)"
+            if diff.startswith("generations:") and not resume else "")
+    raise RunError(f"{out} holds a run of another config ({diff}){hint}; choose another --out "
+                   "or delete the folder")
 
 
 def _first_difference(a, b, prefix=""):
@@ -496,12 +540,16 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ckpt = out / CHECKPOINT_NAME
-    _check_config(out, _config_dict(spec))
-    if is_finished(out):
+    change = _check_config(out, _config_dict(spec), resume)
+    if change["rewrite"]:  # an allowed change (description, more generations)
+        write_text_atomic(out / "config.yaml", dump_config(spec.config, source=spec.source,
+                                                           quick=spec.quick))
+    if is_finished(out) and not change["extend"]:
         progress(f"[{spec.label}] finished already in {out}: not recomputed")
-        if ckpt.exists():
-            ckpt.unlink()
         return read_summary(out)
+    if change["extend"] and not ckpt.exists():
+        raise RunError(f"{out}: cannot extend the run to {spec.generations} generations: its "
+                       f"final {CHECKPOINT_NAME} is gone; choose another --out")
     if ckpt.exists() and not resume:
         raise RunError(f"{out} holds an unfinished run ({CHECKPOINT_NAME}): add --resume to "
                        "continue it, or choose another --out")
@@ -517,6 +565,14 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
         _check_provenance(spec, out, state, allow_provenance_change, progress)
         algorithm = state["algorithm"]
         algorithm.problem.attach_runner(runner)
+        if change["extend"]:
+            if algorithm.termination.force_termination:
+                raise RunError(f"{out}: the algorithm stopped on its own; a larger generations "
+                               "cannot extend it")
+            # the same termination as a run started with the larger number
+            algorithm.termination = spec.termination()
+            algorithm.termination.update(algorithm)
+            progress(f"[{spec.label}] extending the run to {spec.generations} generations")
         progress(f"[{spec.label}] resuming in {out} after generation "
                  f"{state['rows'][-1]['generation'] if state['rows'] else '-'} "
                  f"({state['rows'][-1]['evaluations'] if state['rows'] else 0} evaluations)")
@@ -554,10 +610,8 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
         state["elapsed"] = elapsed
         save_checkpoint(ckpt, state)
         progress(_progress_line(spec, row, seg, n_total_gen))
-    summary = _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
-    if ckpt.exists():
-        ckpt.unlink()
-    return summary
+    # the checkpoint stays (ignored by git): a larger generations with --resume extends the run
+    return _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -827,11 +881,12 @@ def _spec_from(cfg, *, label, objectives="weighted", algorithm=None, options=Non
                  config=config or cfg, source=source, quick=quick)
 
 
-def _study_started(out, cfg, source, quick, marker="study.json"):
-    """Common start of a composite study; returns True if it is finished already."""
+def _study_started(out, cfg, source, quick, marker="study.json", resume=False):
+    """Common start of a composite study; returns True if it is finished already (and not
+    extended to more generations)."""
     out.mkdir(parents=True, exist_ok=True)
-    _check_config(out, yaml.safe_load(dump_config(cfg)))
-    if is_finished(out, marker):
+    change = _check_config(out, yaml.safe_load(dump_config(cfg)), resume)
+    if is_finished(out, marker) and not change["extend"]:
         return True
     write_text_atomic(out / "config.yaml", dump_config(cfg, source=source, quick=quick))
     return False
@@ -846,7 +901,7 @@ def _sub_config(cfg, **changes):
 
 
 def _run_family(cfg, out, runner, resume, progress, source, quick, allow=False):
-    if _study_started(out, cfg, source, quick):
+    if _study_started(out, cfg, source, quick, resume=resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
     t0 = time.perf_counter()
@@ -943,7 +998,7 @@ def _read_front_F(folder):
 
 
 def _run_pareto(cfg, out, runner, resume, progress, source, quick, allow=False):
-    if _study_started(out, cfg, source, quick):
+    if _study_started(out, cfg, source, quick, resume=resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
     t0 = time.perf_counter()
@@ -997,7 +1052,7 @@ def best_within_budget(eval_csv, budget):
 
 
 def _run_comparison(cfg, out, runner, resume, progress, source, quick, allow=False):
-    if _study_started(out, cfg, source, quick):
+    if _study_started(out, cfg, source, quick, resume=resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
         return read_summary(out / "study.json")
     t0 = time.perf_counter()
@@ -1130,7 +1185,9 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
     dask : str or None
         None, ``"local"`` or a scheduler address (:func:`peelshape.evaluation.make_runner`).
     resume : bool
-        Continue an unfinished run from its checkpoint.
+        Continue an unfinished run from its checkpoint, or extend a run (finished or not) whose
+        config now asks for more ``generations``: the result equals a run started with that
+        number. A change of ``description`` alone is always allowed.
     progress : callable or None
         Receives one line per generation (and status lines).
     source : str or None
@@ -1149,13 +1206,15 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
     Raises
     ------
     RunError
-        For a folder that holds another run, an unfinished run without ``resume``, or a
+        For a folder that holds another run or files but no run, an unfinished run without
+        ``resume``, or a
         checkpoint of other software without ``allow_provenance_change``.
     """
     from ..evaluation import make_runner
 
     progress = progress or (lambda line: None)
     out = Path(out_dir)
+    _check_out_folder(out)
     kind = cfg["kind"]
     if kind == "check":
         return _run_check(cfg, out, progress, source, quick)
