@@ -123,7 +123,8 @@ def main(argv=None):
                    help="evaluate on Dask: 'local' (a local cluster of --workers processes) or "
                         "the address of a running scheduler")
     r.add_argument("--resume", action="store_true",
-                   help="continue the unfinished run in --out from its checkpoint")
+                   help="continue the unfinished run in --out from its checkpoint, or "
+                        "extend a run to a larger generations")
     r.add_argument("--allow-provenance-change", action="store_true",
                    help="with --resume: continue a checkpoint written by another peelshape "
                         "version, git commit or library version (refused otherwise)")
