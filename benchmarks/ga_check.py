@@ -1,4 +1,4 @@
-"""GA check of the paper's eq. (22) (SPEC §5): PaperGA with Table 11 parameters, seeds 0-19.
+"""GA check of the paper's eq. (22) (docs/model.md §5): PaperGA, Table 11, seeds 0-19.
 
 Prints the relative error of the best cost after generation 10 (ten generation loops after the
 initial population, pymoo ``n_gen = 11``) per seed, the median and the count below 1e-6.

@@ -1,9 +1,11 @@
-"""What each modelling choice changes, measured on the 25 benchmark shapes (SPEC §7-8).
+"""What each modelling choice changes, measured on the 25 benchmark shapes.
+
+Compared with docs/validation.md §1; the choices are those of docs/model.md §2 and §6.
 
 For every variant (section law, contact forces, reference sections, end rotation,
 detachment fraction) all 25 shapes are peeled and compared with the paper's published
-values: the reference energies and the five Table 2 rows of SPEC §7, the top-five order,
-and how many shapes detach.  Prints a Markdown table (docs/modelling-choices.md quotes it).
+values: the reference energies and the five Table 2 rows (docs/validation.md §1), the top-five
+order, and how many shapes detach.  Prints a Markdown table (docs/modelling-choices.md quotes it).
 
     python benchmarks/modelling_choices.py [--workers 2] [--out DIR]
 """
@@ -19,8 +21,8 @@ from peelshape.simulate import simulate
 from peelshape.studies.benchmark import FAMILIES, benchmark_setup, cost
 from peelshape.studies.report import PAPER_BENCHMARK, PAPER_BENCHMARK_TOP5
 
-PAPER_REF = dict(Pi_ext=297.267, Pi_int=127.587, Pi_c=229.950)   # SPEC §7
-PAPER_ROWS = PAPER_BENCHMARK          # (H, W): psi, ext, int, c  (SPEC §7)
+PAPER_REF = dict(Pi_ext=297.267, Pi_int=127.587, Pi_c=229.950)   # docs/validation.md §1
+PAPER_ROWS = PAPER_BENCHMARK          # (H, W): psi, ext, int, c  (docs/validation.md §1)
 PAPER_TOP5 = PAPER_BENCHMARK_TOP5
 
 VARIANTS = {

@@ -6,7 +6,7 @@ Parts (``--part``, default all):
               generation, fallback counts, V/V_max of the best; against the best benchmark
               shape (H^(V), W^(I)), computed here.
 ``nsga2``     NSGA-II on the three-objective problem: non-dominated feasible designs,
-              evaluations and hypervolume (reference point (0, 3, 0), SPEC §4).
+              evaluations and hypervolume (reference point (0, 3, 0), docs/model.md §4).
 ``each``      every named algorithm (paper_ga, ga, de, pso, cmaes; nsga2, nsga3 on the
               three-objective problem): a short run ends with feasible designs.
 ``runners``   serial, 2-process and 2-worker Dask (local cluster) runs with one seed give

@@ -1,4 +1,4 @@
-# Paper eq. (22) (SPEC §5 "GA check"): the paper's GA on Psi(x) = (1 - cos(2x)/2)(x^2 + 1),
+# Paper eq. (22) (docs/model.md §5 "GA check"): the paper's GA on Psi(x) = (1 - cos(2x)/2)(x^2 + 1),
 # x in [-15, 15], minimum Psi(0) = 0.5; relative error of the best cost below 1e-6 after ten
 # generations for about 95 % of seeds. Twenty seeds.
 kind: check

@@ -1,4 +1,4 @@
-# Paper Sect. 4.2 (SPEC §6): the GA of Sect. 3 / Appendix A with the parameters of Table 11 for
+# Paper Sect. 4.2 (docs/validation.md §2): the GA of Sect. 3 / Appendix A with the parameters of Table 11 for
 # c_p = c_c = 1, 400 generations. Paper: V/V_max 1.000, bar Pi_ext 1.569, bar Pi_int 0.746,
 # bar Pi_c 1.772, Psi 1.948, against 2.604 for the best benchmark shape (H^(V), W^(I)).
 kind: optimize

@@ -1,4 +1,4 @@
-# Paper Sect. 4.2.2 (SPEC §6): as 4.2 on a finer optimisation mesh, n_el_opt = 100 (n_el_h = 400),
+# Paper Sect. 4.2.2 (docs/validation.md §2): as 4.2 on a finer optimisation mesh, n_el_opt = 100 (n_el_h = 400),
 # 1600 generations. Paper: Psi = 1.946, a visibly different shape.
 kind: optimize
 description: >

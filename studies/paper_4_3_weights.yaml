@@ -1,4 +1,4 @@
-# Paper Sect. 4.3 (SPEC §6): the nine weightings (c_p, c_c) in {0.1, 1, 10}^2, each a PaperGA run
+# Paper Sect. 4.3 (docs/validation.md §2): the nine weightings (c_p, c_c) in {0.1, 1, 10}^2, each a PaperGA run
 # with Table 11 parameters and 400 generations; one sub-folder per member.
 kind: family
 description: >

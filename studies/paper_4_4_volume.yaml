@@ -1,4 +1,4 @@
-# Paper Sect. 4.4 (SPEC §6): V_max / 6e5 = 2/3, 1, 3/2 with c_p = c_c = 1, PaperGA (Table 11),
+# Paper Sect. 4.4 (docs/validation.md §2): V_max / 6e5 = 2/3, 1, 3/2 with c_p = c_c = 1, PaperGA (Table 11),
 # 400 generations each. Paper Psi: 2.106, 1.948, 1.828.
 kind: family
 description: >

@@ -1,6 +1,6 @@
-# Paper Sect. 4.5 (SPEC §6): L_c / L = 0.25, 0.5, 0.75 with c_p = c_c = 1, PaperGA (Table 11),
+# Paper Sect. 4.5 (docs/validation.md §2): L_c / L = 0.25, 0.5, 0.75 with c_p = c_c = 1, PaperGA (Table 11),
 # 400 generations each; normalised by the reference strip with L_c = 0.5 L in every member
-# (SPEC §4). Paper Psi: 2.884, 1.948, 1.575 (Psi improves with L_c).
+# (docs/model.md §4). Paper Psi: 2.884, 1.948, 1.575 (Psi improves with L_c).
 kind: family
 description: >
   Paper Sect. 4.5: three adhesive lengths, c_p = c_c = 1, PaperGA (Table 11), 400 generations each.

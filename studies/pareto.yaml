@@ -1,4 +1,4 @@
-# The multi-objective study the paper leaves as future work: the three energies of SPEC §4,
+# The multi-objective study the paper leaves as future work: the three energies of docs/model.md §4,
 # F = (-bar Pi_ext, bar Pi_int, -bar Pi_c), under the same constraints (Table 11), with NSGA-II
 # and NSGA-III (the paper's crossover and mutation); about the evaluations of one 4.2 run each
 # (100 + 240 x 100). The nine weighted optima of the 4.3 family are placed against the fronts.

@@ -41,7 +41,7 @@ def check_population(pop, n_obj):
         assert np.all(np.isfinite(v))
     ok = feasible(pop)
     assert np.any(ok)
-    # (PaperGA's discarded mutants keep their huge discard cost, SPEC §5 step 8)
+    # (PaperGA's discarded mutants keep their huge discard cost, docs/model.md §5 step 8)
     assert np.all(F[ok].min(axis=0) < FAILED_COST) and np.all(pop.get("status")[ok] == 0)
     assert np.all(SPACE.is_feasible(pop.get("X_eval")[ok]))
 

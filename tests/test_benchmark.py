@@ -1,4 +1,4 @@
-"""The 25 benchmark shapes (paper Sect. 4.1, SPEC §3 and §7), through the CLI."""
+"""The 25 benchmark shapes (paper Sect. 4.1; model.md §3, validation.md §1), by the CLI."""
 
 import csv
 import json
@@ -8,7 +8,7 @@ import pytest
 from peelshape.cli import main
 from peelshape.studies.benchmark import CSV_COLUMNS
 
-# SPEC §7, paper Table 2 (c_p = c_c = 1): psi, ext, int, c
+# docs/validation.md §1, paper Table 2 (c_p = c_c = 1): psi, ext, int, c
 PAPER_ROWS = {
     ("V", "I"): (2.604, 1.141, 0.902, 1.212),
     ("III", "III"): (3.000, 1.000, 1.000, 1.000),
@@ -17,7 +17,7 @@ PAPER_ROWS = {
     ("I", "I"): (3.992, 1.682, 2.573, 1.212),
 }
 PAPER_TOP5 = [("V", "I"), ("IV", "I"), ("V", "II"), ("IV", "II"), ("V", "III")]
-# SPEC §3: c_H, rows = width family, columns = height family I..V
+# docs/model.md §3: c_H, rows = width family, columns = height family I..V
 PAPER_C_H = {
     "I": (23.3402, 23.6518, 25, 26.3482, 26.6598),
     "II": (23.6518, 23.8889, 25, 26.1111, 26.3482),
@@ -52,7 +52,7 @@ def test_csv_form(bench):
 def test_all_detach(bench):
     _, rows = bench
     assert all(r["status"] == "detached" for r in rows)
-    # no spurious stuck-tip branch (SPEC §8): peak forces stay near the paper's range and
+    # no spurious stuck-tip branch (docs/model.md §6): peak forces stay near the paper's range and
     # every strip lets go well before u_max
     assert max(float(r["P_max"]) for r in rows) < 12.0
     assert max(float(r["u_inf"]) for r in rows) < 100.0

@@ -90,7 +90,7 @@ def test_exact_law_reference_residual():
                        lambda S: np.full_like(S, W), contact_start=100.0)
     _, _, R, _ = model.evaluate(model.q_ref)
     p_far = vdw.pressure_derivatives(np.array([model.r_eq + H]), 0.05, 0.4, 0)[0][0]
-    assert -W * p_far == pytest.approx(2.5e-5, rel=0.05)       # SPEC §2
+    assert -W * p_far == pytest.approx(2.5e-5, rel=0.05)       # docs/model.md §2
     # total vertical force on the strip, -sum(R_y), equals the closed form over L_c = 100
     assert -R[1::3].sum() == pytest.approx(-W * p_far * 100.0, abs=1e-10)
     assert np.abs(R[0::3]).max() < 1e-14

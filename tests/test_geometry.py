@@ -1,4 +1,4 @@
-"""Tests of peelshape.geometry: volume, curvature, design space, benchmark shapes (SPEC §3-5)."""
+"""Tests of peelshape.geometry: volume, curvature, design space, benchmark shapes (model §3-5)."""
 
 import warnings
 
@@ -20,7 +20,7 @@ from peelshape.geometry import (
     volume,
 )
 
-# SPEC §3 table: rows width family I..V, columns height family I..V
+# docs/model.md §3 table: rows width family I..V, columns height family I..V
 C_H_TABLE = np.array(
     [
         [23.3402, 23.6518, 25, 26.3482, 26.6598],
@@ -250,7 +250,7 @@ def test_move_to_volume_largest_t_against_bisection():
     assert (H2[0] - d.H_min) / (H[0] - d.H_min) == pytest.approx(t_ref_lo, rel=1e-12)
 
 
-# ---- benchmark shapes (SPEC §3) -----------------------------------------------------------
+# ---- benchmark shapes (docs/model.md §3) -------------------------------------------------
 
 
 def test_benchmark_profile_formulas():
@@ -281,6 +281,6 @@ def test_benchmark_c_H_reproduces_spec_table(i_h, height, i_w, width):
 
 
 def test_benchmark_c_H_needs_the_20_element_mesh():
-    # SPEC §8: only the 20-element design mesh gives the table to four decimals
+    # docs/model.md §6: only the 20-element design mesh gives the table to four decimals
     c_fine = benchmark_shape("I", "I", n_el_design=200)[3]
     assert abs(c_fine - 23.3402) > 1e-3

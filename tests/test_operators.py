@@ -1,4 +1,4 @@
-"""Tests of the SPEC §5 operators: kernels (property tests), pymoo wrappers, determinism."""
+"""Tests of the model.md §5 operators: kernels (property tests), pymoo wrappers, determinism."""
 
 import warnings
 
@@ -372,7 +372,7 @@ def test_wrappers_refuse_a_missing_generator():
 
 
 def test_volume_of_samples_reported_consistently():
-    # the sampling's volume check and geometry.volume agree (one formula, SPEC §4)
+    # the sampling's volume check and geometry.volume agree (one formula, docs/model.md §4)
     space = DesignSpace()
     X = sample_designs(space, 30, np.random.default_rng(0)).X
     H, W = space.split(X)

@@ -1,4 +1,4 @@
-"""Tests of PaperGA (SPEC §5): the eq. (22) check, determinism, the generation loop."""
+"""Tests of PaperGA (docs/model.md §5): the eq. (22) check, determinism, the generation loop."""
 
 import numpy as np
 import pytest
@@ -35,8 +35,8 @@ def test_check_cost_eq22():
 
 
 def test_eq22_check_reaches_1em6_by_generation_10():
-    # SPEC §5: a faithful implementation reaches a relative error below 1e-6 by generation 10
-    # (ten loops after the initial population) for about 95 % of seeds
+    # docs/validation.md §3: a faithful implementation reaches a relative error below 1e-6 by
+    # generation 10 (ten loops after the initial population) for about 95 % of seeds
     errors = []
     for seed in range(20):
         alg = run(GACheckProblem(), 10, seed)

@@ -13,7 +13,7 @@ W_ADH = vdw.work_of_adhesion(AH, R0)
 
 def test_equilibrium_gap_and_work_of_adhesion():
     assert abs(vdw.pressure_derivatives(np.array([R_EQ]), AH, R0, 0)[0][0]) < 1e-14
-    # w_adh = -gamma(r_eq), closed form of SPEC §2
+    # w_adh = -gamma(r_eq), closed form of docs/model.md §2
     assert vdw.surface_energy(R_EQ, AH, R0) == pytest.approx(-W_ADH, rel=1e-14)
     assert W_ADH == pytest.approx(15 ** (1 / 3) * AH / (16 * np.pi * R0**2), rel=1e-15)
 
@@ -21,7 +21,7 @@ def test_equilibrium_gap_and_work_of_adhesion():
 @pytest.mark.parametrize("r, share, half_unit",
                          [(1.0, 0.086, 0.0005), (4.0, 0.005, 0.0005), (10.0, 0.0009, 0.00005)])
 def test_adhesion_tail(r, share, half_unit):
-    # SPEC §8: |gamma(r)| / w_adh is 8.6 % at 1 nm, 0.5 % at 4 nm, 0.09 % at 10 nm
+    # docs/model.md §6: |gamma(r)| / w_adh is 8.6 % at 1 nm, 0.5 % at 4 nm, 0.09 % at 10 nm
     # (compared at the precision quoted).
     got = abs(vdw.surface_energy(r, AH, R0)) / W_ADH
     assert abs(got - share) <= half_unit
@@ -79,7 +79,7 @@ def test_exact_law_near_ninety_degrees():
     above = vdw.line_potential(y[3:4], t[3:4], H[:1], W[:1], AH, R0, "exact")
     for a, b in zip(below, above):
         assert abs(a[0] - b[0]) <= 0.05 * abs(a[0]) + 1e-12
-    # cos(theta) -> 0: phi -> W H p(y) (SPEC §2)
+    # cos(theta) -> 0: phi -> W H p(y) (docs/model.md §2)
     p = vdw.pressure_derivatives(y[:1], AH, R0, 0)[0]
     phi = vdw.line_potential(y[:1], np.array([np.pi / 2]), H[:1], W[:1], AH, R0, "exact")[0]
     assert phi[0] == pytest.approx(W[0] * H[0] * p[0], rel=1e-12)

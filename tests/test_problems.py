@@ -1,4 +1,4 @@
-"""Tests of the peel problems (SPEC §4): layout, skipping, failures, normalisation, pickling."""
+"""Tests of the peel problems (model.md §4): layout, skipping, failures, normalising, pickling."""
 
 import pickle
 
@@ -79,7 +79,7 @@ def test_layout_and_detached_peels(problem):
     for key in EXTRA_KEYS:
         assert out[key].shape == (2,) and np.all(np.isfinite(out[key])), key
     np.testing.assert_array_equal(out["X_eval"], X)
-    # the normalisation and the cost of SPEC §4
+    # the normalisation and the cost of docs/model.md §4
     np.testing.assert_allclose(out["ext_norm"], out["Pi_ext"] / problem.ref_external_work)
     np.testing.assert_allclose(out["int_norm"], out["Pi_int_max"] / problem.ref_max_internal_energy)
     np.testing.assert_allclose(out["c_norm"], out["Pi_c"] / problem.ref_contact_energy)
@@ -196,7 +196,7 @@ def test_reference_energies_are_the_reference_strip(problem):
     expected = (direct.external_work, direct.max_internal_energy, direct.contact_energy)
     assert problem.reference == expected
     assert all(type(v) is float for v in problem.reference)
-    # L_c = 0.5 L always, whatever the problem's contact length (SPEC §4)
+    # L_c = 0.5 L always, whatever the problem's contact length (docs/model.md §4)
     other = WeightedPeelProblem(SPACE, contact_length=150.0, **COARSE)
     assert other.reference == expected
     assert reference_energies(SPACE.length, 40, {"du_max": 1.0}) == expected

@@ -19,14 +19,14 @@ def reference():
 def test_reference_strip_against_the_paper(reference):
     r = reference
     assert r.status == "detached", r.reason
-    # SPEC §7: Pi_c^ref = 229.950 (paper), w_adh * 150 * 100 analytically
+    # docs/validation.md §1: Pi_c^ref = 229.950 (paper), w_adh * 150 * 100 analytically
     w = vdw.work_of_adhesion(0.05, 0.4)
     assert r.contact_energy == pytest.approx(w * 150 * 100, rel=1e-12)
     assert r.contact_energy == pytest.approx(229.950, rel=1e-3)
     # Pi_ext^ref = 297.267 and Pi_int^ref = 127.587 (paper) within 2 %
     assert r.external_work == pytest.approx(297.267, rel=0.02)
     assert r.max_internal_energy == pytest.approx(127.587, rel=0.02)
-    # The path of SPEC §8: peak ~7.65 near u = 23, fold near u = 53 with ~1/4 of the contact
+    # The path of docs/model.md §6: peak ~7.65 near u = 23, fold near u = 53 with ~1/4 of the contact
     # energy left and P ~ 4.9 just before it.
     k = int(np.argmax(r.peel_force))
     assert r.max_peel_force == pytest.approx(7.65, rel=0.01)
@@ -41,7 +41,7 @@ def test_reference_strip_against_the_paper(reference):
 
 
 def test_following_the_final_snap_to_rest(reference):
-    """SPEC §8: after the snap the strip rests on its tip corner with a tiny force; where it
+    """docs/model.md §6: after the snap the strip rests on its tip corner with a tiny force; where it
     lands enters no result."""
     r = simulate(PeelSetup(Strip.uniform()).with_options(follow_final_snap=True))
     assert r.status == "detached"
@@ -77,7 +77,7 @@ def test_snapshots(reference):
 @pytest.mark.parametrize("shape", [("III", "III"), ("V", "I")])
 def test_mesh_and_step_convergence(shape):
     """Pi_ext^inf and Pi_int^max move by < 0.5 % from 200 to 400 elements and from
-    du_max = 0.1 to 0.05 (SPEC §2 default accuracy)."""
+    du_max = 0.1 to 0.05 (docs/model.md §2 default accuracy)."""
     base_setup = benchmark_setup(*shape)[0]
     base = simulate(base_setup)
     fine = simulate(base_setup.with_options(n_elements=400))
@@ -103,7 +103,7 @@ def test_budgets_end_in_failed_status_not_exceptions():
 def test_clamped_end_is_an_option():
     r = simulate(PeelSetup(Strip.uniform()).with_options(end_rotation="clamped"))
     free = simulate(PeelSetup(Strip.uniform()))
-    # SPEC §8: the clamped end roughly doubles the peak force
+    # docs/model.md §6: the clamped end roughly doubles the peak force
     assert r.max_peel_force > 1.5 * free.max_peel_force
 
 

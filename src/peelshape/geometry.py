@@ -3,7 +3,7 @@
 Pure numpy (no pymoo): the optimisation layers build on this module, the simulator may use
 :func:`volume` and the benchmark shapes.
 
-Conventions (SPEC §4, §5)
+Conventions (docs/model.md §4-5)
 -------------------------
 * A *curve* is a vector of ``n`` nodal values ``F_1..F_n`` on an equal-element optimisation
   mesh of ``n - 1`` elements of length ``L_opt = L / (n - 1)``, interpolated linearly.
@@ -13,7 +13,7 @@ Conventions (SPEC §4, §5)
   convert (a reshape, no copy).
 * Constraints are expressed as ``G <= 0`` (pymoo convention), each normalised by its bound.
 
-Tolerance (SPEC §5 "Tolerance")
+Tolerance (docs/model.md §5 "Tolerance")
 -------------------------------
 Every constraint check in the package (sampling, operators, problems, tests) goes through
 :data:`CONSTRAINT_RTOL`: a check ``a <= b`` passes if ``a <= b + CONSTRAINT_RTOL * max(|b|, 1)``
@@ -49,7 +49,7 @@ __all__ = [
     "move_curves_to_volume",
 ]
 
-#: The one relative tolerance of every constraint check (SPEC §5 "Tolerance").
+#: The one relative tolerance of every constraint check (docs/model.md §5 "Tolerance").
 CONSTRAINT_RTOL = 1e-9
 
 
@@ -95,7 +95,7 @@ def design_nodes(n_el, length):
 
 
 def volume(H, W, length):
-    """Exact volume of a strip with linearly interpolated H and W (SPEC §4).
+    """Exact volume of a strip with linearly interpolated H and W (docs/model.md §4).
 
     ``V = sum_e L_e / 6 (2 H_a W_a + H_a W_b + H_b W_a + 2 H_b W_b)`` over the elements
     ``(a, b)`` of the equal-element mesh: the exact integral of the product of the two
@@ -124,7 +124,7 @@ def volume(H, W, length):
 
 
 def second_differences(F, length):
-    """Discrete curvature measure ``|F_{i+1} - 2 F_i + F_{i-1}| / L_opt²`` (SPEC §4).
+    """Discrete curvature measure ``|F_{i+1} - 2 F_i + F_{i-1}| / L_opt²`` (docs/model.md §4).
 
     Parameters
     ----------
@@ -211,7 +211,7 @@ class ProductVolume:
 class GenomeSpace:
     """``k`` curves of ``n`` nodal values with box, curvature and an optional volume bound.
 
-    This is what the operators (SPEC §5 A.1-A.3) and the repair work on; the strip problem
+    This is what the operators (docs/model.md §5 A.1-A.3) and the repair work on; the strip problem
     builds it from :class:`DesignSpace` (:attr:`DesignSpace.genome`), the eq. (22) check uses
     one curve of one node with no curvature or volume constraint.
 
@@ -286,7 +286,8 @@ class GenomeSpace:
     def step_max(self):
         """Per-curve bound on the change of slope per node, ``c = F''_max L_opt²``, shape (k,).
 
-        ``inf`` for curves without a curvature constraint. This is the ``c`` of SPEC §5 A.1.
+        ``inf`` for curves without a curvature constraint. This is the ``c`` of
+        docs/model.md §5 A.1.
         """
         return self.curv_max * self.spacing**2
 
@@ -416,13 +417,13 @@ class GenomeSpace:
 
 
 # ---------------------------------------------------------------------------------------------
-# the strip's design space (SPEC §4, paper Table 11)
+# the strip's design space (docs/model.md §4, paper Table 11)
 # ---------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class DesignSpace:
-    """Design space of the strip: nodal H and W on the optimisation mesh (SPEC §4).
+    """Design space of the strip: nodal H and W on the optimisation mesh (docs/model.md §4).
 
     Defaults are the paper's Table 11. Genome layout ``X = [H_1..H_n, W_1..W_n]``.
 
@@ -571,7 +572,7 @@ class DesignSpace:
     # ---- measures and checks -------------------------------------------------------------
 
     def volume(self, X):
-        """Volume of genomes ``X`` (..., 2n) -> (...) by the exact formula of SPEC §4."""
+        """Volume of genomes ``X`` (..., 2n) -> (...) by the exact formula of docs/model.md §4."""
         H, W = self.split(X)
         return volume(H, W, self.length)
 
@@ -590,12 +591,12 @@ class DesignSpace:
 
 
 # ---------------------------------------------------------------------------------------------
-# volume fallback (SPEC §5 "Retry budgets")
+# volume fallback (docs/model.md §5 "Retry budgets")
 # ---------------------------------------------------------------------------------------------
 
 
 def move_curves_to_volume(C, space):
-    """Shrink all curves towards their minima until the volume bound holds (SPEC §5).
+    """Shrink all curves towards their minima until the volume bound holds (docs/model.md §5).
 
     ``F <- F_min + t (F - F_min)`` for every curve with one ``t`` per genome, the largest in
     ``[0, 1]`` with ``V <= V_max``. Scaling the deviation from a constant keeps box and
@@ -670,7 +671,7 @@ def move_curves_to_volume(C, space):
 
 
 def move_to_volume(H, W, space):
-    """The volume fallback of SPEC §5 for the strip: see :func:`move_curves_to_volume`.
+    """The volume fallback of docs/model.md §5 for the strip: see :func:`move_curves_to_volume`.
 
     Parameters
     ----------
@@ -688,15 +689,15 @@ def move_to_volume(H, W, space):
 
 
 # ---------------------------------------------------------------------------------------------
-# the 25 benchmark shapes (SPEC §3, paper Sect. 4.1)
+# the 25 benchmark shapes (docs/model.md §3, paper Sect. 4.1)
 # ---------------------------------------------------------------------------------------------
 
-#: The five curve families, in the order of SPEC §3.
+#: The five curve families, in the order of docs/model.md §3.
 BENCHMARK_FAMILIES = ("I", "II", "III", "IV", "V")
 
 
 def benchmark_profile(family, c, d, S, length):
-    """One benchmark curve ``F^(family)(S)`` (SPEC §3).
+    """One benchmark curve ``F^(family)(S)`` (docs/model.md §3).
 
     ``F^(I) = c - d cos(pi S/L) L/2``, ``F^(II) = c + d (S - L/2)``, ``F^(III) = c``,
     ``F^(IV) = c - d (S - L/2)``, ``F^(V) = c + d cos(pi S/L) L/2``.
@@ -740,7 +741,7 @@ def benchmark_shape(
     d_W=0.5,
     d_H=0.1,
 ):
-    """A benchmark strip (SPEC §3): nodal H, W on the design mesh and the solved ``c_H``.
+    """A benchmark strip (docs/model.md §3): nodal H, W on the design mesh and the solved ``c_H``.
 
     ``H = c_H + d_H g(S)`` is affine in ``c_H`` and the volume formula bilinear, so
     ``V(c_H) = c_H V(1, W) + V(d_H g, W)`` and ``c_H`` follows exactly.

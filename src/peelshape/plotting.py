@@ -387,7 +387,7 @@ def pareto_figure(study_dir):
     ax.set_ylabel(names[1])
     ax.set_zlabel(names[2])
     fig.suptitle("Non-dominated designs: maximise bar Pi_ext and bar Pi_c, minimise bar Pi_int "
-                 "(F = (-ext, int, -c), SPEC §4); stars: weighted optima (c_p, c_c)",
+                 "(F = (-ext, int, -c), docs/model.md §4); stars: weighted optima (c_p, c_c)",
                  fontsize=9)
     fig.tight_layout()
     return _save(fig, out / "pareto_front.png")

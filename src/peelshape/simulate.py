@@ -87,7 +87,7 @@ class Strip:
 
     @classmethod
     def uniform(cls, height=25.0, width=150.0, length=200.0):
-        """The rectangular strip (the reference of SPEC §3 by default)."""
+        """The rectangular strip (the reference strip of docs/model.md §3 by default)."""
         return cls((height, height), (width, width), length)
 
     def functions(self):
@@ -179,7 +179,7 @@ class Adhesion:
 
 @dataclass(frozen=True)
 class Solver:
-    """FE mesh, loading and solver options (SPEC §2 "default accuracy").
+    """FE mesh, loading and solver options (docs/model.md §2, "default accuracy").
 
     ============== ======== ====================================================
     name           default  meaning
@@ -404,6 +404,9 @@ class Snapshot:
     lower_surface: np.ndarray
     rotation: np.ndarray
 
+    def __repr__(self):
+        return f"Snapshot(u={self.u:.4g}, {len(self.axis)} nodes)"
+
 
 @dataclass(frozen=True, eq=False)
 class PeelResult:
@@ -444,6 +447,17 @@ class PeelResult:
     def column(self, name):
         """Value of a file column (see :data:`COLUMNS`)."""
         return getattr(self, COLUMNS[name])
+
+    def __repr__(self):
+        # the scalars and counts only: the path arrays and snapshots would run to ~55 KB
+        reason = f", reason={self.reason!r}" if self.status != "detached" else ""
+        return (f"PeelResult(status={self.status!r}{reason}, "
+                f"external_work={self.external_work:.6g}, "
+                f"max_internal_energy={self.max_internal_energy:.6g}, "
+                f"contact_energy={self.contact_energy:.6g}, u_detach={self.u_detach:.6g}, "
+                f"max_peel_force={self.max_peel_force:.6g}, {len(self.u)} states, "
+                f"{len(self.snapshots)} snapshots, n_steps={self.n_steps}, "
+                f"n_snaps={self.n_snaps}, n_newton={self.n_newton})")
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """Physical units at the boundary: SI (or any unit pint knows) in, L0 / E units inside.
 
 Inside peelshape lengths are in ``L0 = 1 nm``, energies in ``E L0^3`` and forces in
-``E L0^2`` with ``E = 2 GPa`` (SPEC §1).  Only configs and setups accept quantities with
+``E L0^2`` with ``E = 2 GPa`` (docs/model.md §1).  Only configs and setups accept quantities with
 units ("8 nm", "2 GPa", "1e-19 J"); they are converted here, once.  A bare number is
 already nondimensional.  pint is imported lazily so ``import peelshape`` stays light.
 """

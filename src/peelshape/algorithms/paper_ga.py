@@ -1,6 +1,7 @@
-"""The paper's genetic algorithm (SPEC §5, paper Sect. 3 and Appendix A) as a pymoo Algorithm.
+"""The paper's genetic algorithm (paper Sect. 3, Appendix A; docs/model.md §5) as a pymoo
+Algorithm.
 
-One generation (SPEC §5 steps 1-8):
+One generation (docs/model.md §5 steps 1-8):
 
 1. sort by cost: feasible individuals (CV = 0) by F, then infeasible / failed ones by CV;
 2. remove the ``n_child + n_new + n_mut`` worst;
@@ -48,7 +49,7 @@ PAPER_GENERATIONS = 400
 
 
 def rank_keys(F, CV):
-    """Sort keys of SPEC §5 step 1: ``(group, value)`` per individual.
+    """Sort keys of docs/model.md §5 step 1: ``(group, value)`` per individual.
 
     Group 0: feasible (``CV <= 0``) with a finite cost, value F; group 1: infeasible or failed
     (``CV > 0``), value CV; group 2: anything else (NaN cost or CV), value 0.
@@ -93,7 +94,7 @@ def _sorted(pop):
 
 
 class PaperGA(Algorithm):
-    """The generation loop of SPEC §5 (single objective).
+    """The generation loop of docs/model.md §5 (single objective).
 
     Parameters
     ----------

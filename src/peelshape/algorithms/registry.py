@@ -1,13 +1,13 @@
 """Algorithms by name: ``make_algorithm(name, problem, options)`` (configs and the CLI).
 
 Every algorithm draws its first population with :class:`~peelshape.operators.PaperSampling`
-(SPEC §5 A.1: valid random geometries), so no peel is spent on a random box sample that breaks
-~200 curvature constraints. How each keeps to box, curvature and volume afterwards:
+(docs/model.md §5 A.1: valid random geometries), so no peel is spent on a random box sample that
+breaks ~200 curvature constraints. How each keeps to box, curvature and volume afterwards:
 
 =========== ====================================================================================
 name        algorithm and constraint handling
 =========== ====================================================================================
-paper_ga    :class:`~peelshape.algorithms.PaperGA` (SPEC §5): its operators keep the constraints
+paper_ga    :class:`~peelshape.algorithms.PaperGA` (model.md §5): its operators keep the bounds
 ga          pymoo GA, SBX + PM, :class:`~peelshape.operators.DesignRepair` on every offspring
 de          pymoo DE (DE/rand/1/bin, CR 0.3, F 0.5), DesignRepair on every trial vector
 pso         pymoo PSO, :class:`~peelshape.operators.DesignRepair` on every new position

@@ -54,7 +54,7 @@ REFERENCE_SECTIONS = ("vertical", "normal")
 
 
 def reference_axis(S, H, r_eq, sections="vertical"):
-    """Stress-free reference axis with a flat lower surface (SPEC §2).
+    """Stress-free reference axis with a flat lower surface (docs/model.md §2).
 
     With ``vertical`` sections (the default) the axis sits at ``Y = r_eq + H/2`` and the
     sections have ``theta = 0``.  With ``normal`` sections (a modelling alternative, kept to

@@ -1,4 +1,4 @@
-"""The paper's variation operators (SPEC §5, Appendix A) and a repair.
+"""The paper's variation operators (docs/model.md §5, Appendix A) and a repair.
 
 Kernels (plain functions on arrays with an explicit ``numpy.random.Generator``) live in
 :mod:`.kernels`; the thin pymoo classes in :mod:`.pymoo_ops`.

@@ -1,4 +1,4 @@
-"""The paper's operators as kernel functions on arrays (SPEC §5, paper Appendix A).
+"""The paper's operators as kernel functions on arrays (docs/model.md §5, paper Appendix A).
 
 Every kernel takes the genome description (a :class:`~peelshape.geometry.GenomeSpace`, or a
 :class:`~peelshape.geometry.DesignSpace`, which is converted), plain arrays and an explicit
@@ -8,8 +8,8 @@ Every kernel takes the genome description (a :class:`~peelshape.geometry.GenomeS
 Genomes are flat, shape (..., k n) (curve after curve, see :mod:`peelshape.geometry`);
 inside, the kernels work on the curve view (..., k, n).
 
-Retry budgets (SPEC §5): each redraw loop is bounded by ``max_tries`` draws of a genome (A.1)
-or of a pair (A.2) or of a mutation (A.3). Exhausting it falls back to the unfiltered curve
+Retry budgets (docs/model.md §5): each redraw loop is bounded by ``max_tries`` draws of a genome
+(A.1) or of a pair (A.2) or of a mutation (A.3). Exhausting it falls back to the unfiltered curve
 (A.1), a copy of the parents (A.2) or the original (A.3), followed by
 :func:`~peelshape.geometry.move_curves_to_volume` where the volume is exceeded. The kernels
 return the number of such fallbacks (and of redraws) so the caller can log them.
@@ -40,10 +40,10 @@ __all__ = [
     "KERNELS",
 ]
 
-#: Half-width of the A.1 hat filter as a fraction of the curve length (SPEC §5 A.1 leaves it
-#: open). 0.1 L is 5 nodes on the paper's 50-element mesh (weights 1, .8, .6, .4, .2; 10 nodes
-#: on the 100-element mesh, so the smoothing is the same in S). Why this value, measured on
-#: 2000 raw Table 11 curves:
+#: Half-width of the A.1 hat filter as a fraction of the curve length (the paper leaves it
+#: open; docs/model.md §5 A.1). 0.1 L is 5 nodes on the paper's 50-element mesh (weights 1,
+#: .8, .6, .4, .2; 10 nodes on the 100-element mesh, so the smoothing is the same in S). Why
+#: this value, measured on 2000 raw Table 11 curves:
 #:
 #: * the raw random walk has independent second differences of size ~c (mean |d| / c = 0.54):
 #:   a zig-zag at the curvature bound; at 0.1 L the mean drops to 0.20;
@@ -132,7 +132,7 @@ def lookahead_rise(s, c):
     """``B(s)``: how far a curve still rises after slope ``s`` if it turns back at once.
 
     ``B(s) = q s - c q (q + 1) / 2`` with ``q = floor(s / c)`` for ``s > 0``, else 0
-    (SPEC §5 A.1): the slope decreases by the largest allowed ``c`` per node until it is
+    (docs/model.md §5 A.1): the slope decreases by the largest allowed ``c`` per node until it is
     no longer positive.
 
     Parameters
@@ -184,7 +184,7 @@ def max_slope_for_room(room, c):
 
 
 def random_curves(space, n_samples, rng):
-    """Raw A.1 curves: the sequential draw with the look-ahead bound (SPEC §5 A.1).
+    """Raw A.1 curves: the sequential draw with the look-ahead bound (docs/model.md §5 A.1).
 
     ``F_1`` uniform in the box; for ``i = 2..n``, ``F_i = F_A + (F_B - F_A) phi_i`` with
     ``phi_i`` uniform in [0, 1] and ``[F_A, F_B]`` the values whose slope
@@ -256,7 +256,7 @@ def sample_designs(
     filter_half_width=DEFAULT_FILTER_HALF_WIDTH,
     max_tries=DEFAULT_MAX_TRIES,
 ):
-    """A.1: valid random geometries (SPEC §5 A.1).
+    """A.1: valid random geometries (docs/model.md §5 A.1).
 
     Draw raw curves (:func:`random_curves`), smooth each curve with the hat filter
     (:func:`hat_filter_matrix`, constant width), re-check box, curvature and volume and
@@ -324,7 +324,7 @@ def crossover_pairs(
     mu_rel=0.25,
     max_tries=DEFAULT_MAX_TRIES,
 ):
-    """A.2: two children per pair of parents (SPEC §5 A.2).
+    """A.2: two children per pair of parents (docs/model.md §5 A.2).
 
     Per curve: ``phi^abs_A, phi^abs_B`` uniform in ``[1 - mu_abs, 1 + mu_abs]``,
     ``phi^rel_A, phi^rel_B`` uniform in ``[-mu_rel, 1 + mu_rel]``, interpolated linearly over
@@ -390,7 +390,7 @@ def crossover_pairs(
 
 
 def mutate_designs(space, X, rng, *, mu=0.01, max_tries=DEFAULT_MAX_TRIES):
-    """A.3: multiply each curve by a linear factor ``phi_i`` in ``[1 - mu, 1 + mu]`` (SPEC §5).
+    """A.3: multiply each curve by a linear factor ``phi_i`` in ``[1 - mu, 1 + mu]`` (model.md §5).
 
     Per curve ``phi_A, phi_B`` uniform in ``[1 - mu, 1 + mu]``, interpolated over the nodes,
     ``F_i <- phi_i F_i``; if the constraints fail, both (all) curves are redrawn, at most

@@ -77,7 +77,9 @@ def _generator(random_state):
 
 
 class PaperSampling(Sampling):
-    """SPEC §5 A.1 random geometries; see :func:`~peelshape.operators.kernels.sample_designs`.
+    """A.1 random geometries (docs/model.md §5).
+
+    See :func:`~peelshape.operators.kernels.sample_designs`.
 
     Parameters
     ----------
@@ -118,7 +120,7 @@ class PaperSampling(Sampling):
 
 
 class PaperCrossover(Crossover):
-    """SPEC §5 A.2: 2 parents -> 2 children, always applied (``prob = 1``).
+    """docs/model.md §5 A.2: 2 parents -> 2 children, always applied (``prob = 1``).
 
     See :func:`~peelshape.operators.kernels.crossover_pairs`. ``n_fallbacks`` counts pairs.
     """
@@ -149,7 +151,7 @@ class PaperCrossover(Crossover):
 
 
 class PaperMutation(Mutation):
-    """SPEC §5 A.3 linear multiplicative mutation, applied to every individual given.
+    """docs/model.md §5 A.3 linear multiplicative mutation, applied to every individual given.
 
     See :func:`~peelshape.operators.kernels.mutate_designs`.
     """

@@ -1,6 +1,6 @@
 """Van der Waals adhesion: the pointwise law and the section line potentials.
 
-All functions are pure and work elementwise on numpy arrays (SPEC §2, paper eq. (5)).
+All functions are pure and work elementwise on numpy arrays (docs/model.md §2, paper eq. (5)).
 
 Notation: ``p(r)`` is the interaction pressure (> 0 repulsive), ``gamma(r) = int_r^inf p``
 the interaction energy per area; ``r`` is the gap between a material point of the strip's

@@ -1,7 +1,7 @@
 """Geometrically exact (Reissner) plane beam: strains, section stiffness, element terms.
 
 Two-node linear elements with one-point (reduced) integration of the internal terms
-(SPEC §2; Sauer & Mergel 2014).  Per element the dofs are
+(docs/model.md §2; Sauer & Mergel 2014).  Per element the dofs are
 ``q_e = (x_a, y_a, theta_a, x_b, y_b, theta_b)``: current axis positions and section
 rotations of both nodes.
 

@@ -1,9 +1,9 @@
-"""The GA check problem of the paper's eq. (22) (SPEC §5 "GA check").
+"""The GA check problem of the paper's eq. (22) (docs/model.md §5 "GA check").
 
 ``Psi(x) = (1 - cos(2x) / 2)(x² + 1)`` on ``x in [-15, 15]``: one curve of one node, no
 curvature or volume constraint; the minimum is ``Psi(0) = 0.5``. Many local minima near
-``x = k pi`` make it a test of the paper's GA (SPEC §5: relative error of the best cost below
-1e-6 after ten generations for about 95 % of seeds).
+``x = k pi`` make it a test of the paper's GA (docs/validation.md §3: relative error of the best
+cost below 1e-6 after ten generations for about 95 % of seeds).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The peel optimisation problems (SPEC §4): the weighted cost and the three-objective form.
+"""The peel optimisation problems (docs/model.md §4): the weighted cost, the three-objective form.
 
 Both problems share one evaluation (:class:`PeelProblem`):
 
@@ -9,13 +9,13 @@ Both problems share one evaluation (:class:`PeelProblem`):
    batch;
 3. only the geometrically feasible designs are peeled, one :func:`peel_design` call each,
    through the problem's runner (:mod:`peelshape.evaluation`; serial by default);
-4. the energies are normalised by the reference strip (SPEC §4 "Normalisation").
+4. the energies are normalised by the reference strip (docs/model.md §4 "Normalisation").
 
 Constraint layout (``G <= 0`` feasible, ``n_ieq_constr = space.n_constr + 1``)::
 
     G[:, :-1]   DesignSpace.constraint_values: [volume (1), H curvature (n - 2),
                 W curvature (n - 2)], tolerance included
-    G[:, -1]    the quasi-static peel (SPEC §4 "a posteriori"):
+    G[:, -1]    the quasi-static peel (docs/model.md §4 "a posteriori"):
                 -1.0  the peel reached detachment          (status 0, STATUS_DETACHED)
                  1.0  the peel failed, or the model cannot (status 1, STATUS_FAILED)
                       represent the design (ValueError, e.g. |H'| >= 2)
@@ -92,7 +92,7 @@ PEEL_KEYS = ("status", "Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max", "n_newt
 EXTRA_KEYS = ("Pi_ext", "Pi_int_max", "Pi_c", "ext_norm", "int_norm", "c_norm", "u_inf",
               "P_max", "status", "n_newton")
 
-#: The reference strip of SPEC §3/§4: uniform H = 25, W = 150, L_c = 0.5 L (always).
+#: The reference strip of docs/model.md §3-4: uniform H = 25, W = 150, L_c = 0.5 L (always).
 REFERENCE_HEIGHT = 25.0
 REFERENCE_WIDTH = 150.0
 REFERENCE_CONTACT_FRACTION = 0.5
@@ -218,18 +218,18 @@ def _reference_cached(length, n_el_h, options_key, backend):
             f"the reference strip (H={REFERENCE_HEIGHT}, W={REFERENCE_WIDTH}, L={L}, "
             f"L_c={REFERENCE_CONTACT_FRACTION} L) did not detach with n_el_h={n_el_h}, "
             f"solver_options={dict(options_key)!r}, backend={backend!r}: {result.reason}; "
-            "the energies cannot be normalised (SPEC §4)"
+            "the energies cannot be normalised (docs/model.md §4)"
         )
     return (float(result.external_work), float(result.max_internal_energy),
             float(result.contact_energy))
 
 
 def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="numba"):
-    """Energies of the reference strip of SPEC §4, the normalisation of every study.
+    """Energies of the reference strip of docs/model.md §4, the normalisation of every study.
 
     The uniform strip ``H = 25``, ``W = 150`` with ``L_c = 0.5 L`` whatever the study's
-    ``L_c``, peeled with the run's FE mesh, solver options and backend (SPEC §4: the paper's
-    Table 5 normalises ``L_c = 0.75 L`` this way). Cached per argument set in the calling
+    ``L_c``, peeled with the run's FE mesh, solver options and backend (docs/model.md §4: the
+    paper's Table 5 normalises ``L_c = 0.75 L`` this way). Cached per argument set in the calling
     process (the peel is deterministic).
 
     Parameters
@@ -263,7 +263,7 @@ def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="n
 
 
 def weighted_cost(ext_norm, int_norm, c_norm, c_p=1.0, c_c=1.0):
-    """``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (SPEC §4), elementwise.
+    """``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (docs/model.md §4), elementwise.
 
     Parameters
     ----------
@@ -306,7 +306,7 @@ class PeelProblem(Problem):
         Adhesive length ``L_c`` in (0, L]; None: ``0.5 L``.
     n_el_h : int or None
         FE elements, a positive multiple of ``space.n_el_opt`` (so the FE mesh contains the
-        design nodes); None: ``4 n_el_opt`` (SPEC §4).
+        design nodes); None: ``4 n_el_opt`` (docs/model.md §4).
     solver_options : dict or None
         :class:`~peelshape.simulate.Solver` and :class:`~peelshape.simulate.Adhesion` fields
         (e.g. ``{"du_max": 0.5}``), except ``n_elements`` (use ``n_el_h``) and
@@ -379,8 +379,8 @@ class PeelProblem(Problem):
         self.solver_options = dict(solver_options)
         self.backend = backend
         self.repair = repair
-        # in the main process, before the problem is sent anywhere (SPEC §4); also validates
-        # the options and the backend through the simulator's own checks
+        # in the main process, before the problem is sent anywhere (docs/model.md §4); also
+        # validates the options and the backend through the simulator's own checks
         ref = reference_energies(L, self.n_el_h, self.solver_options, backend)
         self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
         super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=space.n_constr + 1,
@@ -487,7 +487,7 @@ class PeelProblem(Problem):
 
 
 class WeightedPeelProblem(PeelProblem):
-    """Minimise ``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (SPEC §4), ``n_obj = 1``.
+    """Minimise ``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (model.md §4), ``n_obj = 1``.
 
     Parameters
     ----------
@@ -520,11 +520,11 @@ class WeightedPeelProblem(PeelProblem):
 
 
 class ThreeObjectivePeelProblem(PeelProblem):
-    """Minimise ``F = (-ext_norm, int_norm, -c_norm)`` (SPEC §4 three-objective form).
+    """Minimise ``F = (-ext_norm, int_norm, -c_norm)`` (docs/model.md §4 three-objective form).
 
     Same constraints, options and extra keys as :class:`WeightedPeelProblem`; a design that
-    did not detach gets ``F = (FAILED_COST,) * 3``. SPEC §4: hypervolume with reference point
-    (0, 3, 0).
+    did not detach gets ``F = (FAILED_COST,) * 3``. Fronts: hypervolume with reference
+    point (0, 3, 0) (docs/model.md §4).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Displacement-controlled peel: Newton, step control, folds, snaps and detachment.
 
-The driver follows SPEC §2: the left end (node 0) is lifted by ``u`` with its horizontal
+The driver follows docs/model.md §2: the left end (node 0) is lifted by ``u`` with its horizontal
 position held and its rotation free; each load increment is applied through the tangent
 (a predictor that solves for the free dofs with the prescribed increment on the right-hand
 side; later steps start from the extrapolated branch), then Newton corrects to a max-norm
@@ -37,7 +37,7 @@ RELAX_START, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN = 1e-2, 0.3, 4.0, 1e-14
 FLOW_START, FLOW_DECREASE, FLOW_INCREASE = 1e-2, 0.5, 4.0
 
 # Sections of the thick law must keep cos(theta) above this at adhesion points: the law
-# diverges at 90 degrees (SPEC §8, "a trap").
+# diverges at 90 degrees (docs/model.md §6, "a trap").
 _THICK_MIN_COS = 1e-3
 
 
@@ -99,7 +99,7 @@ class PathRecord:
 
 def path_maxima(rec):
     """``(Pi_int^max, P_max)`` over the equilibrium states of a record, excluding the state
-    the final snap lands in (SPEC §2)."""
+    the final snap lands in (docs/model.md §2)."""
     keep = [i for i in range(len(rec.u)) if i != rec.landing]
     if not keep:
         return 0.0, 0.0
@@ -242,7 +242,7 @@ class PeelDriver:
         points, quartic, leaves a residual ~20x below the quadratic's and most steps need one
         Newton correction).  ``tangent``, and the
         first step of every branch: the response to the lift through the tangent (a solve
-        with the prescribed increment on the right-hand side, SPEC §8).
+        with the prescribed increment on the right-hand side, docs/model.md §6).
         """
         u_last, q_last = history[-1]
         if self.opt.predictor == "extrapolate" and len(history) >= 2:
@@ -335,7 +335,7 @@ class PeelDriver:
         step is retried.  Far
         from rest this is a short gradient step, near rest Newton.  It ends at an
         equilibrium ``R(q) = 0`` -- or, unless ``follow_final_snap``, as soon as the
-        adhesion left falls below the detachment fraction (SPEC §2: then the strip has
+        adhesion left falls below the detachment fraction (docs/model.md §2: then the strip has
         detached, and where it comes to rest enters no result).
 
         Returns ``(done, q, state)`` with ``state`` evaluated at the returned ``q``.

@@ -1,4 +1,4 @@
-"""The 25 benchmark shapes of the paper's Sect. 4.1 (SPEC §3): peel, cost, save.
+"""The 25 benchmark shapes of the paper's Sect. 4.1 (docs/model.md §3): peel, cost, save.
 
 ``run_benchmark(out_dir)`` peels all 25 strips, normalises by the computed rectangular
 strip (H^(III), W^(III)), and writes
@@ -52,7 +52,7 @@ def _peel_one(args):
 
 
 def cost(ext_norm, int_norm, c_norm, c_p=1.0, c_c=1.0):
-    """``Psi = c_p / ext + int + c_c / c`` (SPEC §4) from normalised energies."""
+    """``Psi = c_p / ext + int + c_c / c`` (docs/model.md §4) from normalised energies."""
     return c_p / ext_norm + int_norm + c_c / c_norm
 
 

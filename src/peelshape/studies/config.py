@@ -2,8 +2,8 @@
 
 ``load_config(path, quick=False)`` returns the *resolved* config: a plain nested dict with every
 key of the schema for the study's kind, every default filled and every quantity converted to
-L0 / E units (SPEC §1). Every problem fails with a :class:`ConfigError` whose message is one
-line naming the file, the line, the key path, the value and what is allowed, e.g.::
+L0 / E units (docs/model.md §1). Every problem fails with a :class:`ConfigError` whose message is
+one line naming the file, the line, the key path, the value and what is allowed, e.g.::
 
     studies/x.yaml line 4: problem.c_pp: unknown key; did you mean 'c_p'? allowed: c_p, c_c, ...
     studies/x.yaml line 5: problem.c_p = 'abc': expected a number, got a string
@@ -705,7 +705,7 @@ def member_configs(cfg):
 
 _HEADER = """\
 # peelshape study, resolved: every default filled in, every quantity converted.
-# Units (SPEC §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
+# Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
 # energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
 """
 

@@ -1,10 +1,10 @@
-"""Markdown reports of study results, each value next to the paper's (SPEC §6, §7).
+"""Markdown reports of study results, each value next to the paper's (docs/validation.md §1-2).
 
-The paper's numbers live in one table, :data:`PAPER_RESULTS` (from SPEC §6, which quotes
-Mergel, Sauer & Saxena 2014, Sect. 4), and :data:`PAPER_BENCHMARK` (SPEC §7, the paper's
-Table 2). A run is matched to a paper row by its parameters (:func:`paper_row`). Every report
-states its units: energies are normalised by the reference strip (dimensionless), lengths in
-L0 = 1 nm, energies in E L0^3, forces in E L0^2 (E = 2 GPa).
+The paper's numbers live in one table, :data:`PAPER_RESULTS` (Mergel, Sauer & Saxena 2014,
+Sect. 4; docs/validation.md §2), and :data:`PAPER_BENCHMARK` (the paper's Table 2;
+docs/validation.md §1). A run is matched to a paper row by its parameters (:func:`paper_row`).
+Every report states its units: energies are normalised by the reference strip (dimensionless),
+lengths in L0 = 1 nm, energies in E L0^3, forces in E L0^2 (E = 2 GPa).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ __all__ = ["PAPER_RESULTS", "PAPER_BENCHMARK", "PAPER_BENCHMARK_TOP5", "PAPER_NO
 
 UNITS_LINE = ("Units: barred energies are normalised by the reference strip (H = 25, W = 150, "
               "L_c = 0.5 L) and dimensionless, as are Psi and V/V_max; lengths in L0 = 1 nm, "
-              "energies in E·L0³, forces in E·L0², E = 2 GPa (SPEC §1).")
+              "energies in E·L0³, forces in E·L0², E = 2 GPa (docs/model.md §1).")
 
-#: The paper's results (SPEC §6): key (c_p, c_c, V_max / 6e5, L_c / L, n_el_opt) ->
+#: The paper's results (docs/validation.md §2): key (c_p, c_c, V_max / 6e5, L_c / L, n_el_opt) ->
 #: (section, V/V_max, bar Pi_ext, bar Pi_int, bar Pi_c, Psi, Psi given by the paper?).
 #: Where the paper tables only the energies (Sect. 4.3), Psi is derived from them with eq. (12)
 #: and marked as derived. None: not reported.
@@ -45,7 +45,7 @@ PAPER_RESULTS = {
     (1.0, 1.0, 1.0, 0.75, 50): ("4.5", 0.999, 1.941, 0.609, 2.216, 1.575, True),
 }
 
-#: Further statements of the paper on 4.2 (SPEC §6).
+#: Further statements of the paper on 4.2 (docs/validation.md §2).
 PAPER_NOTES = {
     "benchmark_psi": 2.604,           # the best benchmark shape (H^(V), W^(I))
     "u_inf_ratio": 2.0,               # "detaches at nearly twice the u_inf of (H^(V), W^(I))"
@@ -57,7 +57,8 @@ PAPER_NOTES = {
     "check_share": 0.95,              # eq. (22): ~95 % of seeds below 1e-6 by generation 10
 }
 
-#: The paper's Table 2 rows quoted in SPEC §7: (H, W) -> (Psi, bar Pi_ext, bar Pi_int, bar Pi_c).
+#: Five rows of the paper's Table 2 (docs/validation.md §1):
+#: (H, W) -> (Psi, bar Pi_ext, bar Pi_int, bar Pi_c).
 PAPER_BENCHMARK = {
     ("V", "I"): (2.604, 1.141, 0.902, 1.212),
     ("III", "III"): (3.000, 1.000, 1.000, 1.000),
@@ -66,7 +67,7 @@ PAPER_BENCHMARK = {
     ("I", "I"): (3.992, 1.682, 2.573, 1.212),
 }
 
-#: The paper's five best benchmark shapes, in order (SPEC §7).
+#: The paper's five best benchmark shapes, in order (docs/validation.md §1).
 PAPER_BENCHMARK_TOP5 = [("V", "I"), ("IV", "I"), ("V", "II"), ("IV", "II"), ("V", "III")]
 
 _V_MAX_PAPER = 6e5
@@ -167,7 +168,7 @@ def run_report(summary):
     lines += _machine_lines(summary) + [""]
     notes = _setting_note(summary)
     row = paper_row(p)
-    lines += ["## Result against the paper (SPEC §6)", ""]
+    lines += ["## Result against the paper (docs/validation.md §2)", ""]
     if row is None:
         lines += ["No paper value for these parameters.", ""]
     else:
@@ -212,7 +213,7 @@ def run_report(summary):
     if ref:
         lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, du_max = {ref['du_max']:g}): "
                      f"Psi = {fmt(ref['psi'], 6)}, relative difference "
-                     f"{100 * ref['rel_diff']:+.3f} % (issue 4 asks for < 0.5 %)")
+                     f"{100 * ref['rel_diff']:+.3f} % (limit 0.5 %, docs/validation.md §4)")
     if row and row["section"] in ("4.2", "4.5"):
         lines.append(f"- paper's description of the shape: {PAPER_NOTES['shape']}"
                      if row["section"] == "4.2" else
@@ -239,7 +240,8 @@ def family_report(study, members):
               f"- wall time {study['wall_s']:.1f} s in total; machine: {study['machine']}", ""]
     if study.get("quick"):
         lines += ["**quick mode** (`--quick`): not comparable with the paper.", ""]
-    lines += ["Each cell: this run / paper (relative difference). Paper: SPEC §6.", "",
+    lines += ["Each cell: this run / paper (relative difference). Paper: docs/validation.md §2.",
+              "",
               "| member | c_p | c_c | V_max | L_c / L | V / V_max | bar Pi_ext | bar Pi_int | "
               "bar Pi_c | Psi | evaluations | wall s |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -292,7 +294,8 @@ def pareto_report(study, fronts, weighted):
     if study.get("description"):
         lines += [study["description"].strip(), ""]
     lines += [UNITS_LINE, "",
-              "Objectives (SPEC §4): F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf), all "
+              "Objectives (docs/model.md §4): F = (-bar Pi_ext^inf, bar Pi_int^max, "
+              "-bar Pi_c^inf), all "
               f"minimised; hypervolume with reference point {study['reference_point']}.", "",
               f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
     if study.get("quick"):
@@ -384,7 +387,7 @@ def check_report(summary):
     tol = summary["tolerance"]
     lines = [f"# {summary['study']}: the GA check of the paper's eq. (22)", "",
              "Psi(x) = (1 - cos(2x)/2)(x² + 1) on [-15, 15], minimum Psi(0) = 0.5 "
-             "(dimensionless; SPEC §5).", "",
+             "(dimensionless; docs/model.md §5).", "",
              f"Algorithm {summary['algorithm']['name']}, options "
              f"`{summary['algorithm']['options']}`, {summary['generations']} generations.", "",
              "| seed | best x | best cost | relative error | solved |", "|---|---|---|---|---|"]
@@ -408,12 +411,12 @@ def benchmark_report(name, rows, meta, quick=False):
     if quick:
         lines += ["**quick mode** (`--quick`): coarse mesh and steps.", ""]
     ref = meta["reference"]
-    lines += ["## Reference strip (H^(III), W^(III)) (SPEC §7)", "",
+    lines += ["## Reference strip (H^(III), W^(III)) (docs/validation.md §1)", "",
               "| quantity | this run | paper | relative |", "|---|---|---|---|"]
     for key, paper in (("Pi_ext", 297.267), ("Pi_int_max", 127.587), ("Pi_c", 229.950)):
         lines.append(f"| {key} [E·L0³] | {ref[key]:.3f} | {paper:.3f} | "
                      f"{100 * (ref[key] - paper) / paper:+.2f} % |")
-    lines += ["", "## Rows of the paper's Table 2 (SPEC §7)", "",
+    lines += ["", "## Rows of the paper's Table 2 (docs/validation.md §1)", "",
               "| shape | Psi | paper | bar Pi_ext | paper | bar Pi_int | paper | bar Pi_c | "
               "paper |", "|---|---|---|---|---|---|---|---|---|"]
     for (h, w), (psi, e, i, c) in PAPER_BENCHMARK.items():

@@ -1,6 +1,6 @@
 """Run a resolved study config into an output folder: ``run_study(config, out_dir, ...)``.
 
-Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file says so):
+Kinds and what they write (all numbers in L0 / E units, docs/model.md §1; every file says so):
 
 ``optimize``
     one run in ``out_dir``:
@@ -16,7 +16,7 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
       also ``benchmark/...`` (the benchmark shape's curve)
     - ``summary.json``     fixed keys (:data:`SUMMARY_KEYS`) and more; written last: its
       presence with ``"status": "finished"`` marks a finished run
-    - ``report.md``        the result next to the paper's (SPEC §6)
+    - ``report.md``        the result next to the paper's (docs/validation.md §2)
     - ``checkpoint.pkl``   while running (deleted at the end)
 ``family``
     one ``optimize`` run per member in ``out_dir/<member>/``; ``study.json`` and ``report.md``
@@ -38,8 +38,8 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
 (cumulative), ``best_cost`` (least Psi found so far), ``median_cost`` (median Psi of the
 population's feasible designs), ``feasible_share`` (share of this generation's evaluations with
 CV = 0: geometry within bounds and the peel detached), ``repair_fallbacks`` (PaperGA: retry
-budgets exhausted, SPEC §5; GA / DE / PSO: last resorts of the DesignRepair, curvature shrink or
-volume move; CMA-ES: the same for the problem's repair), ``repaired`` (designs a repair
+budgets exhausted, docs/model.md §5; GA / DE / PSO: last resorts of the DesignRepair, curvature
+shrink or volume move; CMA-ES: the same for the problem's repair), ``repaired`` (designs a repair
 changed), ``elapsed_s``; for three objectives ``n_nondominated`` and ``hypervolume`` (of the
 population's feasible non-dominated designs, reference point :data:`HV_REFERENCE`) replace the
 costs.
@@ -84,7 +84,7 @@ __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "LOG_COLUMNS",
            "LOG_COLUMNS_MO", "HV_REFERENCE", "run_study", "machine_description",
            "read_summary", "is_finished"]
 
-#: Units of every output (SPEC §1).
+#: Units of every output (docs/model.md §1).
 UNITS = {"length": "L0 = 1 nm", "area": "L0^2", "volume": "L0^3", "curvature": "1/L0",
          "energy": "E*L0^3", "force": "E*L0^2", "E": "2 GPa",
          "normalised energies, Psi, V/V_max, weights": "dimensionless",
@@ -102,7 +102,7 @@ LOG_COLUMNS_MO = ("generation", "evaluations", "n_nondominated", "hypervolume",
                   "feasible_share", "repair_fallbacks", "repaired", "elapsed_s")
 EVAL_COLUMNS = ("evaluation", "generation", "cost", "feasible", "status")
 
-#: Hypervolume reference point in the F space of SPEC §4.
+#: Hypervolume reference point in the F space of docs/model.md §4.
 HV_REFERENCE = (0.0, 3.0, 0.0)
 
 _LOG_UNITS = ("# units: costs (Psi) and hypervolume dimensionless (energies normalised by the "
@@ -342,7 +342,7 @@ def _generation_row(spec, algorithm, state, generation, elapsed):
     n_eval = int(algorithm.evaluator.n_eval)
     feas_off = _feasible(off) if off is not None and len(off) else np.zeros(0, dtype=bool)
     # feasible = the geometry holds and the peel detached (CV = 0), PaperGA's discarded
-    # mutants included (their cost was replaced after evaluation, SPEC §5 step 8)
+    # mutants included (their cost was replaced after evaluation, docs/model.md §5 step 8)
     cv_ok = (np.asarray(off.get("CV"), dtype=float).reshape(-1) <= 0
              if off is not None and len(off) else np.zeros(0, dtype=bool))
     fallbacks, repaired = _repair_counts(algorithm, state, off)
@@ -712,7 +712,7 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
     if row:
         summary["paper"] = {k: row[k] for k in ("section", "volume_ratio", "ext_norm",
                                                 "int_norm", "c_norm", "best_psi", "psi_derived")}
-        summary["paper"]["source"] = "SPEC §6 (Mergel, Sauer & Saxena 2014, Sect. 4)"
+        summary["paper"]["source"] = "Mergel, Sauer & Saxena 2014, Sect. 4 (docs/validation.md §2)"
     write_text_atomic(out / "report.md", report.run_report(summary))
     _write_json(out / "summary.json", summary)
     return summary
@@ -792,7 +792,7 @@ def _weighted_optima(folder):
 
 
 def place_against_fronts(weighted, fronts):
-    """Distance and dominance of weighted optima against fronts (SPEC §4 F space).
+    """Distance and dominance of weighted optima against fronts (docs/model.md §4 F space).
 
     Parameters
     ----------
@@ -989,7 +989,8 @@ def _run_check(cfg, out, progress, source, quick):
                "algorithm": {"name": alg_cfg["name"], "options": alg_cfg["options"]},
                "solved_share": share,
                "paper": {"solved_share": report.PAPER_NOTES["check_share"],
-                         "source": "SPEC §5 (paper Sect. 3, eq. 22)"},
+                         "source": "Mergel, Sauer & Saxena 2014, Sect. 3, eq. (22) "
+                                   "(docs/validation.md §3)"},
                "seeds": seeds, "wall_s": round(time.perf_counter() - t0, 3),
                "machine": machine_description(),
                "units": {"x, cost, rel_error": "dimensionless",

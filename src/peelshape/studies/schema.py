@@ -2,8 +2,8 @@
 
 :mod:`peelshape.studies.config` validates a YAML file against :data:`FIELDS` and fills the
 defaults from it; :func:`schema_table` prints it (``peelshape schema``). A bare number is in
-L0 = 1 nm and E = 2 GPa units (SPEC §1); where a unit dimension is declared, a quantity string
-such as ``"6e5 nm^3"``, ``"100 nm"`` or ``"1e-19 J"`` is accepted too and converted once by
+L0 = 1 nm and E = 2 GPa units (docs/model.md §1); where a unit dimension is declared, a quantity
+string such as ``"6e5 nm^3"``, ``"100 nm"`` or ``"1e-19 J"`` is accepted too and converted once by
 :func:`peelshape.units.nondimensional`.
 
 ``a.b`` is key ``b`` of section ``a``; ``a[].b`` is key ``b`` of every entry of the list ``a``.
@@ -47,7 +47,7 @@ CHECK_ALGORITHMS = ("paper_ga", "ga", "de", "pso")
 PARETO_ALGORITHMS = ("nsga2", "nsga3")
 COMPARISON_ALGORITHMS = SINGLE_ALGORITHMS
 
-#: Benchmark curve families (SPEC §3).
+#: Benchmark curve families (docs/model.md §3).
 BENCHMARK_FAMILIES = ("I", "II", "III", "IV", "V")
 
 #: Allowed values of the string solver options (from the simulator's own constants).
@@ -134,7 +134,7 @@ def _f(path, type_, default, meaning, **kw):
 
 
 _PROBLEM = [
-    _f("problem.c_p", "float", 1.0, "weight of the external work in Psi (SPEC §4)",
+    _f("problem.c_p", "float", 1.0, "weight of the external work in Psi (docs/model.md §4)",
        kinds=SINGLE | {"comparison"}, low=0.0),
     _f("problem.c_c", "float", 1.0, "weight of the contact energy in Psi",
        kinds=SINGLE | {"comparison"}, low=0.0),
@@ -248,7 +248,7 @@ FIELDS = [
     _f("members[].problem", "mapping", {}, "overrides of the base problem",
        kinds=frozenset({"family"}), allowed="any problem.* key"),
     _f("output.compare_benchmark", "list[str]", None,
-       "also peel this benchmark shape [H family, W family] (SPEC §3)", kinds=SINGLE,
+       "also peel this benchmark shape [H family, W family] (docs/model.md §3)", kinds=SINGLE,
        nullable=True, choices=BENCHMARK_FAMILIES, allowed="two entries"),
     _f("output.snapshot_fractions", "list[float]", [0.0, 0.2, 0.4, 0.6, 0.8, 0.95],
        "lifts u / u_inf of the deformed shapes stored by the best re-peel", kinds=PEEL,

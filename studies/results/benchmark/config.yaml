@@ -1,11 +1,11 @@
 # peelshape study, resolved: every default filled in, every quantity converted.
-# Units (SPEC §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
+# Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
 # energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
 # source: studies/benchmark.yaml
 kind: benchmark
 name: benchmark
-description: "The 25 benchmark shapes of the paper's Sect. 4.1 (SPEC \xA73): energies, cost and P(u),\
-  \ against the five rows of the paper's Table 2 quoted in SPEC \xA77 and its ranking.\n"
+description: "The 25 benchmark shapes of the paper's Sect. 4.1: energies, cost and P(u), against the\
+  \ five rows of the paper's Table 2 and its ranking (docs/validation.md \xA71).\n"
 problem:
   n_el_h: 200
   backend: numba

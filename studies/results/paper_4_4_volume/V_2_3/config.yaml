@@ -1,5 +1,5 @@
 # peelshape study, resolved: every default filled in, every quantity converted.
-# Units (SPEC §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
+# Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
 # energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
 # source: studies/paper_4_4_volume.yaml
 description: 'Paper Sect. 4.4: three volume bounds, c_p = c_c = 1, PaperGA (Table 11), 400 generations
