@@ -1,11 +1,53 @@
-"""``peelshape`` command line."""
+"""``peelshape`` command line.
+
+The only module that chooses a matplotlib backend (``Agg``: files only), just before it
+draws; the library itself never does (docs/studies.md, "Plots").
+"""
 
 from __future__ import annotations
 
 import argparse
+import glob
 import os
 import sys
 import time
+
+
+def _use_file_backend():
+    """Draw to files only (no display assumed): the CLI's choice, never the library's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def _kernels_cached():
+    """Whether numba's on-disk cache of the peel kernels exists (a later run loads it)."""
+    from . import solve
+
+    return bool(glob.glob(os.path.join(os.path.dirname(solve.__file__), "__pycache__",
+                                       "fast.*.nbi")))
+
+
+def prepare_kernels(backend="numba", say=print):
+    """Compile (first run) or load the numba kernels before any timing starts.
+
+    Says so on the first run, which takes ~40 s; returns the seconds it took. With the numpy
+    backend there is nothing to compile.
+    """
+    if backend != "numba":
+        return 0.0
+    from .simulate import PeelSetup, Solver, Strip, simulate
+
+    first = not _kernels_cached()
+    if first:
+        say("peelshape: compiling the numba peel kernels (first run only, about 40 s; cached "
+            "for later runs) ...")
+    t0 = time.perf_counter()
+    simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=8, du_max=2.0)))
+    dt = time.perf_counter() - t0
+    if first:
+        say(f"peelshape: kernels ready in {dt:.1f} s; rates and ETAs below leave this out")
+    return dt
 
 
 def _benchmark(args):
@@ -23,7 +65,9 @@ def _benchmark(args):
         options["contact_forces"] = args.contact_forces
     if args.backend is not None:
         options["backend"] = args.backend
+    prepare_kernels(options.get("backend", "numba"))
     rows = run_benchmark(args.out, workers=args.workers, **options)
+    _use_file_backend()
     plots = benchmark_figures(args.out)
     print(f"\n{'rank':>4} {'H':>4} {'W':>4} {'psi':>7} {'ext':>6} {'int':>6} {'c':>6} status")
     for k, row in enumerate(rows, 1):
@@ -51,12 +95,15 @@ def _run(args):
     out = args.out or os.path.join("runs", cfg["name"] + ("_quick" if args.quick else ""))
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if cfg["kind"] != "check":
+        prepare_kernels(cfg.get("problem", {}).get("backend", "numba"))
     t0 = time.perf_counter()
     result = run_study(cfg, out, workers=args.workers, dask=args.dask, resume=args.resume,
                        progress=lambda line: print(line, flush=True), source=args.file,
                        quick=args.quick)
     plots = []
     if not args.no_plots:
+        _use_file_backend()
         from .plotting import study_figures
 
         plots = study_figures(out)
@@ -78,6 +125,64 @@ def _run_summary_line(cfg, result, out, seconds, n_plots):
             f"{out} ({n_plots} plots)")
 
 
+def _plot(args):
+    """Re-draw the PNGs of a finished study folder from its saved files."""
+    _use_file_backend()
+    from .plotting import study_figures
+
+    plots = study_figures(args.folder)
+    print(f"peelshape: {len(plots)} plots written in {args.folder}")
+    return 0
+
+
+def _peel(args):
+    from .studies.single import peel_csv
+
+    options = {}
+    for name in ("du_max", "section_law", "contact_forces", "n_gauss", "tolerance"):
+        v = getattr(args, name)
+        if v is not None:
+            options[name] = v
+    backend = args.backend
+    prepare_kernels(backend or "numba")
+    out = args.out or os.path.splitext(args.file)[0] + "_peel"
+    r = peel_csv(args.file, out, n_el_h=args.n_el_h, contact_length=args.contact_length,
+                 solver_options=options, backend=backend, c_p=args.c_p, c_c=args.c_c,
+                 use_run_settings=not args.no_run_settings)
+    st = r["settings"]
+    if st["from_run"]:
+        print(f"peelshape: settings of the run ({st['from_run']}), explicit options applied on "
+              "top")
+    print(f"peelshape: {args.file}: n_el_opt {st['n_el_opt']}, n_el_h {st['n_el_h']}, L_c "
+          f"{st['contact_length']:g}, solver options {st['solver_options']}, backend "
+          f"{st['backend']}")
+    print(f"  status {r['status']}" + (f" ({r['reason']})" if r["status"] != "detached" else ""))
+    ref = r["reference"]
+    print(f"  Pi_ext^inf   {r['Pi_ext']:10.4f} E L0^3 ({2 * r['Pi_ext']:.1f}e-18 J), "
+          f"against the reference strip {r['ext_norm']:.6f}")
+    print(f"  Pi_int^max   {r['Pi_int_max']:10.4f} E L0^3 ({2 * r['Pi_int_max']:.1f}e-18 J), "
+          f"against the reference strip {r['int_norm']:.6f}")
+    print(f"  Pi_c^inf     {r['Pi_c']:10.4f} E L0^3 ({2 * r['Pi_c']:.1f}e-18 J), against the "
+          f"reference strip {r['c_norm']:.6f}")
+    print(f"  u_inf {r['u_inf']:.4f} nm, P_max {r['P_max']:.4f} E L0^2 ({2 * r['P_max']:.3f} "
+          f"nN); reference strip: Pi_ext {ref['Pi_ext']:.4f}, Pi_int^max "
+          f"{ref['Pi_int_max']:.4f}, Pi_c {ref['Pi_c']:.4f}")
+    if r["psi"] is not None:
+        line = f"  Psi = {r['psi']:.12g} (c_p = {st['c_p']:g}, c_c = {st['c_c']:g})"
+        if r.get("psi_minus_run") is not None:
+            line += (f"; the run's best Psi {r['run_best_psi']:.12g}, difference "
+                     f"{r['psi_minus_run']:+.2e}")
+        print(line)
+    plots = []
+    if not args.no_plots:
+        _use_file_backend()
+        from .plotting import single_peel_figures
+
+        plots = single_peel_figures(out, name=os.path.basename(args.file))
+    print(f"peelshape: wrote {out}/peel.json, peel.npz and {len(plots)} plots")
+    return 0 if r["status"] == "detached" else 1
+
+
 def _schema(args):
     from .studies.schema import schema_table
 
@@ -88,6 +193,9 @@ def _schema(args):
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="peelshape",
                                      description="Shape optimisation of adhesive micro-strips")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"peelshape {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     b = sub.add_parser("benchmark", help="peel the 25 benchmark shapes (paper Sect. 4.1)")
     b.add_argument("--out", default="benchmark", help="output folder (default: ./benchmark)")
@@ -119,6 +227,39 @@ def main(argv=None):
     r.set_defaults(func=_run)
     sc = sub.add_parser("schema", help="print the study-file schema (Markdown table)")
     sc.set_defaults(func=_schema)
+    pl = sub.add_parser("plot", help="re-draw the plots of a study folder from its saved files")
+    pl.add_argument("folder", help="output folder of `peelshape run` or `peelshape benchmark`")
+    pl.set_defaults(func=_plot)
+    pe = sub.add_parser(
+        "peel", help="peel one design from a CSV (columns S,H,W, e.g. a best_design.csv)",
+        description="Peel one design (CSV with columns S,H,W in L0 = 1 nm, nodes equally "
+                    "spaced) as a study peels it; write peel.json (energies, normalised "
+                    "energies, Psi), peel.npz and the P(u) and deformed-strip plots. In a run "
+                    "folder (summary.json beside the CSV) the run's settings are the "
+                    "defaults, so its best_design.csv gives the run's Psi.")
+    pe.add_argument("file", help="CSV with columns S,H,W")
+    pe.add_argument("--out", default=None, help="output folder (default: FILE without .csv + "
+                                                "'_peel')")
+    pe.add_argument("--n-el-h", type=int, default=None,
+                    help="FE elements (a multiple of the design elements; default: the run's, "
+                         "else 4 per design element)")
+    pe.add_argument("--contact-length", type=float, default=None,
+                    help="adhesive length L_c in L0 (default: the run's, else 0.5 L)")
+    pe.add_argument("--du-max", type=float, default=None, help="largest load step (0.1)")
+    pe.add_argument("--tolerance", type=float, default=None, help="Newton tolerance (1e-7)")
+    pe.add_argument("--n-gauss", type=int, default=None, help="adhesion Gauss points (4)")
+    pe.add_argument("--section-law", choices=("exact", "thick"), default=None)
+    pe.add_argument("--contact-forces", choices=("potential", "no_moment", "lever_arm"),
+                    default=None)
+    pe.add_argument("--backend", choices=("numba", "numpy"), default=None)
+    pe.add_argument("--c-p", type=float, default=None, help="weight c_p of Psi (default: the "
+                                                            "run's, else 1)")
+    pe.add_argument("--c-c", type=float, default=None, help="weight c_c of Psi (default: the "
+                                                            "run's, else 1)")
+    pe.add_argument("--no-run-settings", action="store_true",
+                    help="ignore a summary.json beside the CSV (use the defaults above)")
+    pe.add_argument("--no-plots", action="store_true", help="do not draw the PNG plots")
+    pe.set_defaults(func=_peel)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

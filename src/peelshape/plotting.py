@@ -1,6 +1,14 @@
-"""Plots from saved results: each function draws on a given Axes (matplotlib only here).
+"""Plots from saved results and from the simulator's own objects (matplotlib only here).
 
-Axes are labelled in L0 / E units (L0 = 1 nm, E = 2 GPa).
+Every helper draws on an Axes it is given (``peel_force(ax, result)``,
+``deformed_strip(ax, result.snapshots)``) and takes the simulator's own objects
+(:class:`~peelshape.simulate.PeelResult`, :class:`~peelshape.simulate.Snapshot`) as well as the
+arrays read back from saved files. The ``*_figure`` functions write PNGs of a run folder on
+:class:`matplotlib.figure.Figure` objects, never through pyplot's global state, and this
+module never chooses a backend: it is safe in a notebook (only the CLI sets ``Agg``).
+
+Axes are in L0 / E units (L0 = 1 nm, E = 2 GPa; docs/model.md §1); forces get a second axis in
+nN (1 E L0² = 2 nN) and energies are quoted in 1e-18 J as well (1 E L0³ = 2e-18 J).
 """
 
 from __future__ import annotations
@@ -8,10 +16,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")  # files only: no display is assumed anywhere
-
-import numpy as np  # noqa: E402
+#: SI value of one force unit E L0² in nN and one energy unit E L0³ in 1e-18 J (E = 2 GPa,
+#: L0 = 1 nm).
+NANONEWTON_PER_FORCE_UNIT = 2.0
+ATTOJOULE_PER_ENERGY_UNIT = 2.0
 
 
 def load_npz(path):
@@ -31,45 +43,115 @@ def snapshots_from(data, prefix="snapshot"):
     return out
 
 
-def peel_force(ax, u, P, label=None, **kw):
-    """P(u): peel force against lift."""
+def _as_snapshots(snapshots):
+    """``[(u, axis (n, 2), lower (n, 2)), ...]`` from a PeelResult, Snapshot objects or tuples."""
+    snapshots = getattr(snapshots, "snapshots", snapshots)  # a PeelResult
+    out = []
+    for s in snapshots:
+        if hasattr(s, "lower_surface"):  # a Snapshot
+            out.append((float(s.u), np.asarray(s.axis), np.asarray(s.lower_surface)))
+        else:
+            u, axis, lower = s[:3]
+            out.append((float(u), np.asarray(axis), np.asarray(lower)))
+    return out
+
+
+def force_axis_nN(ax):
+    """A right-hand axis with the force in nN (1 E L0² = 2 nN); returns it."""
+    k = NANONEWTON_PER_FORCE_UNIT
+    sec = ax.secondary_yaxis("right", functions=(lambda p: k * p, lambda n: n / k))
+    sec.set_ylabel("P [nN]")
+    return sec
+
+
+def energy_text(value):
+    """An energy in E L0³ with its value in 1e-18 J, e.g. ``"432.2 E·L0³ (864.4e-18 J)"``."""
+    return f"{value:.1f} E·L0³ ({ATTOJOULE_PER_ENERGY_UNIT * value:.1f}e-18 J)"
+
+
+def peel_force(ax, u, P=None, label=None, si_axis=True, **kw):
+    """P(u): peel force against lift.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    u : array (k,) or PeelResult
+        Lifts, or a result (its ``u`` and ``peel_force`` are drawn).
+    P : array (k,) or None
+        Peel forces (E L0²); None when ``u`` is a result.
+    si_axis : bool
+        Add the right-hand axis in nN (once per Axes).
+    """
+    if P is None:
+        u, P = u.u, u.peel_force
     ax.plot(u, P, label=label, **kw)
-    ax.set_xlabel("lift u [L0]")
+    ax.set_xlabel("lift u [L0 = nm]")
     ax.set_ylabel("peel force P [E L0²]")
     ax.grid(True, alpha=0.3)
+    if si_axis and not getattr(ax, "_peelshape_nN", False):
+        force_axis_nN(ax)
+        ax._peelshape_nN = True
     if label is not None:
         ax.legend(fontsize=8)
     return ax
 
 
-def deformed_strip(ax, snapshots, substrate=True):
+def deformed_strip(ax, snapshots, substrate=True, legend=True):
     """Lower surface (solid) and axis (dotted) of deformed configurations.
 
     Parameters
     ----------
-    snapshots : list of (u, axis (n, 2), lower (n, 2))
+    ax : matplotlib Axes
+    snapshots : PeelResult, sequence of Snapshot, or sequence of (u, axis (n, 2), lower (n, 2))
+        E.g. ``result.snapshots`` or :func:`snapshots_from` of a saved NPZ.
+    substrate : bool
+        Draw the substrate (y = 0).
+    legend : bool
+        A legend that names the lines and the lifts (outside the axes, on the right).
     """
-    import matplotlib.pyplot as plt
-
-    cmap = plt.get_cmap("viridis")
-    n = max(len(snapshots) - 1, 1)
-    for j, (u, axis, lower) in enumerate(snapshots):
-        col = cmap(j / n)
-        ax.plot(lower[:, 0], lower[:, 1], color=col, label=f"u = {u:.1f}")
+    snaps = _as_snapshots(snapshots)
+    cmap = matplotlib.colormaps["viridis"]
+    n = max(len(snaps) - 1, 1)
+    handles = []
+    for j, (u, axis, lower) in enumerate(snaps):
+        col = cmap(0.9 * j / n)
+        line, = ax.plot(lower[:, 0], lower[:, 1], color=col, label=f"u = {u:.1f}")
         ax.plot(axis[:, 0], axis[:, 1], color=col, ls=":", lw=0.8)
+        handles.append(line)
     if substrate:
         ax.axhline(0.0, color="k", lw=1.5)
+    if snaps:  # tight limits: the strip, the substrate and a small margin
+        xy = np.vstack([np.vstack([a, b]) for _, a, b in snaps])
+        x0, x1 = float(xy[:, 0].min()), float(xy[:, 0].max())
+        y0, y1 = min(float(xy[:, 1].min()), 0.0), float(xy[:, 1].max())
+        m = 0.03 * max(x1 - x0, y1 - y0, 1.0)
+        ax.set_xlim(x0 - m, x1 + m)
+        ax.set_ylim(y0 - m, y1 + m)
     ax.set_aspect("equal")
-    ax.set_xlabel("x [L0]")
-    ax.set_ylabel("y [L0]")
-    ax.legend(fontsize=7, ncol=4, loc="upper right")
+    ax.set_xlabel("x [L0 = nm]")
+    ax.set_ylabel("y [L0 = nm]")
+    if legend:
+        keys = [Line2D([], [], color="0.3", ls="-", label="lower surface"),
+                Line2D([], [], color="0.3", ls=":", lw=0.8, label="axis")]
+        if substrate:
+            keys.append(Line2D([], [], color="k", lw=1.5, label="substrate"))
+        ax.legend(handles=keys + handles, fontsize=7, loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return ax
+
+
+def _deformed_figure_size(snaps, width=9.0):
+    """Figure size whose axes box fits the data's aspect ratio (no blank band)."""
+    if not snaps:
+        return (width, 3.6)
+    xy = np.vstack([np.vstack([a, b]) for _, a, b in snaps])
+    ratio = (max(xy[:, 1].max(), 0) - min(xy[:, 1].min(), 0) + 6) / (np.ptp(xy[:, 0]) + 6)
+    axes_w = width - 2.4  # room for the legend on the right and the labels
+    return (width, float(np.clip(axes_w * ratio + 1.1, 2.2, 8.0)))
 
 
 def benchmark_figures(out_dir):
     """Draw the benchmark PNGs from ``curves.npz`` (never re-simulating)."""
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
     data = load_npz(out / "curves.npz")
     figs = {
@@ -82,25 +164,21 @@ def benchmark_figures(out_dir):
     }
     written = []
     for name, (title, shapes) in figs.items():
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        fig, ax = _subplots(figsize=(6.4, 4.2))
         for h, w in shapes:
             k = f"{h}_{w}"
             peel_force(ax, data[f"u/{k}"], data[f"P/{k}"],
                                 label=f"H$^{{({h})}}$, W$^{{({w})}}$")
         ax.set_title(title)
         fig.tight_layout()
-        fig.savefig(out / name, dpi=120)
-        plt.close(fig)
-        written.append(out / name)
+        written.append(_save(fig, out / name))
     snaps = snapshots_from(data)
     if snaps:
-        fig, ax = plt.subplots(figsize=(8, 3.4))
+        fig, ax = _subplots(figsize=_deformed_figure_size(snaps))
         deformed_strip(ax, snaps)
         ax.set_title("Reference strip (H$^{(III)}$, W$^{(III)}$) at several u")
         fig.tight_layout()
-        fig.savefig(out / "deformed_reference.png", dpi=120)
-        plt.close(fig)
-        written.append(out / "deformed_reference.png")
+        written.append(_save(fig, out / "deformed_reference.png"))
     return written
 
 
@@ -143,11 +221,14 @@ def _read_kind(out):
     return _read_json(out / "summary.json").get("kind", "optimize"), False
 
 
-def _save(fig, path):
-    import matplotlib.pyplot as plt
+def _subplots(nrows=1, ncols=1, figsize=None, **kw):
+    """``(Figure, axes)`` like ``pyplot.subplots``, without pyplot (no global figure state)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
+
+def _save(fig, path):
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return Path(path)
 
 
@@ -180,74 +261,89 @@ def height_profile(ax, S, H, adhesive_start=None, label=None, **kw):
     ax.plot(S, H, label=label, **kw)
     if adhesive_start is not None:
         ax.axvspan(adhesive_start, S[-1], color="0.9", zorder=0)
-    ax.set_xlabel("S [L0]")
-    ax.set_ylabel("H [L0]")
+    ax.set_xlabel("S [L0 = nm]")
+    ax.set_ylabel("H [L0 = nm]")
     ax.set_ylim(bottom=0)
+    ax.set_xlim(S[0], S[-1])
     ax.grid(True, alpha=0.3)
     return ax
 
 
-def width_top_view(ax, S, W, adhesive_start=None, **kw):
-    """Top view of the strip: the outline ±W(S)/2."""
+def width_top_view(ax, S, W, adhesive_start=None, equal_aspect=False, **kw):
+    """Top view of the strip: the outline ±W(S)/2, the adhesive part shaded.
+
+    ``equal_aspect=False`` (default) lets the panel share its S axis with an H(S) panel.
+    """
     S, W = np.asarray(S), np.asarray(W)
     ax.fill_between(S, -W / 2, W / 2, alpha=0.6, **kw)
     if adhesive_start is not None:
+        ax.axvspan(adhesive_start, S[-1], color="0.9", zorder=0)
         ax.axvline(adhesive_start, color="k", ls="--", lw=0.8)
-    ax.set_xlabel("S [L0]")
-    ax.set_ylabel("y [L0]")
-    ax.set_aspect("equal")
+    ax.set_xlabel("S [L0 = nm]")
+    ax.set_ylabel("y [L0 = nm]")
+    ax.set_xlim(S[0], S[-1])
+    if equal_aspect:
+        ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
     return ax
 
 
 def best_shape_figure(run_dir):
-    """``best_shape.png``: 3D view, height profile, width top view (paper Fig. 6)."""
-    import matplotlib.pyplot as plt
-
+    """``best_shape.png``: height profile above the width top view on one S axis (Fig. 6)."""
     out = Path(run_dir)
     data = load_npz(out / "best_peel.npz")
     s = _read_json(out / "summary.json")
     S, H, W = data["S"], data["H"], data["W"]
     a0 = _adhesive_start(s)
-    fig = plt.figure(figsize=(7.5, 8.0))
-    ax3 = fig.add_subplot(3, 1, 1, projection="3d")
-    strip_3d(ax3, S, H, W)
-    ax3.set_title(f"{s['label']}: best design, Psi = {s['best_psi']:.4f} (shaded / dashed: "
-                  "adhesive part)", fontsize=9)
-    height_profile(fig.add_subplot(3, 1, 2), S, H, a0, color="tab:blue")
-    width_top_view(fig.add_subplot(3, 1, 3), S, W, a0, color="tab:orange")
+    fig, (ax_h, ax_w) = _subplots(2, 1, figsize=(7.5, 5.6), sharex=True,
+                                  gridspec_kw={"height_ratios": (1, 1.3)})
+    height_profile(ax_h, S, H, a0, color="tab:blue")
+    ax_h.set_xlabel("")
+    width_top_view(ax_w, S, W, a0, color="tab:orange")
+    cost = "Psi at c_p = c_c = 1" if s.get("kind") == "pareto" else "Psi"
+    ax_h.set_title(f"{s['label']}: best design, {cost} = {s['best_psi']:.4f}, V / V_max = "
+                   f"{s['volume_ratio']:.3f}\nshaded: the adhesive part S >= {a0:g}",
+                   fontsize=9)
+    ax_w.set_title("top view: the width W(S), centred", fontsize=8)
     fig.tight_layout()
     return _save(fig, out / "best_shape.png")
 
 
-def peel_force_figure(run_dir):
+def peel_force_figure(run_dir, npz="best_peel.npz", what="the best design"):
     """``peel_force.png``: P(u) of the best design and of the benchmark shape (Fig. 7b)."""
-    import matplotlib.pyplot as plt
-
     out = Path(run_dir)
-    data = load_npz(out / "best_peel.npz")
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    peel_force(ax, data["u"], data["P"], label="best design")
+    data = load_npz(out / npz)
+    fig, ax = _subplots(figsize=(6.4, 4.2))
+    peel_force(ax, data["u"], data["P"], label=what)
     if "benchmark/u" in data:
         peel_force(ax, data["benchmark/u"], data["benchmark/P"],
                    label=f"benchmark {data['benchmark/label']}", ls="--")
-    ax.set_title("Peel force of the best design (paper Fig. 7b)")
+    title = f"Peel force of {what}" + (" (paper Fig. 7b)" if npz == "best_peel.npz" else "")
+    if "Pi_ext" in data:
+        title += f"\nPi_ext = {energy_text(float(data['Pi_ext']))}"
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     return _save(fig, out / "peel_force.png")
 
 
-def deformed_figure(run_dir):
+def deformed_figure(run_dir, npz="best_peel.npz", what="Best design"):
     """``deformed.png``: the best design deformed at several lifts (paper Fig. 7a)."""
-    import matplotlib.pyplot as plt
-
     out = Path(run_dir)
-    snaps = snapshots_from(load_npz(out / "best_peel.npz"))
+    snaps = snapshots_from(load_npz(out / npz))
     if not snaps:
         return None
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = _subplots(figsize=_deformed_figure_size(snaps))
     deformed_strip(ax, snaps)
-    ax.set_title("Best design at several u (paper Fig. 7a)")
+    ax.set_title(f"{what} at several u" + (" (paper Fig. 7a)" if npz == "best_peel.npz" else ""))
     fig.tight_layout()
     return _save(fig, out / "deformed.png")
+
+
+def single_peel_figures(out_dir, name="the design"):
+    """``peel_force.png`` and ``deformed.png`` of a ``peelshape peel`` folder (``peel.npz``)."""
+    written = [peel_force_figure(out_dir, "peel.npz", name)]
+    p = deformed_figure(out_dir, "peel.npz", name)
+    return written + ([p] if p is not None else [])
 
 
 def convergence(ax, log, label=None, **kw):
@@ -262,13 +358,11 @@ def convergence(ax, log, label=None, **kw):
 def convergence_figure(run_dir):
     """``convergence.png``: min (and median) cost against generation, or for three
     objectives the hypervolume and the non-dominated count against evaluations."""
-    import matplotlib.pyplot as plt
-
     out = Path(run_dir)
     log = read_table(out / "log.csv")
     if not log:
         return None
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _subplots(figsize=(6.4, 4.0))
     if "hypervolume" in log:
         ax.plot(log["evaluations"], log["hypervolume"], color="tab:blue")
         ax.set_xlabel("evaluations")
@@ -301,15 +395,13 @@ def run_figures(run_dir):
 def family_figures(study_dir):
     """``family_shapes.png`` (Figs. 9-11: H and top view per member) and
     ``family_peel_force.png`` (Fig. 12) of a family folder."""
-    import matplotlib.pyplot as plt
-
     out = Path(study_dir)
     study = _read_json(out / "study.json")
     members = [(m["name"], out / m["folder"]) for m in study["members"]]
     n = len(members)
     cols = min(3, n)
     rows = -(-n // cols)
-    fig, axes = plt.subplots(2 * rows, cols, figsize=(4.2 * cols, 3.6 * rows), squeeze=False)
+    fig, axes = _subplots(2 * rows, cols, figsize=(4.2 * cols, 3.6 * rows), squeeze=False)
     for k, (name, folder) in enumerate(members):
         r, c = divmod(k, cols)
         data = load_npz(folder / "best_peel.npz")
@@ -327,14 +419,14 @@ def family_figures(study_dir):
                  fontsize=10)
     fig.tight_layout()
     written = [_save(fig, out / "family_shapes.png")]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = _subplots(figsize=(6.4, 4.2))
     for name, folder in members:
         data = load_npz(folder / "best_peel.npz")
         peel_force(ax, data["u"], data["P"], label=name)
     ax.set_title(f"{study['name']}: P(u) of the best shapes (paper Fig. 12)")
     fig.tight_layout()
     written.append(_save(fig, out / "family_peel_force.png"))
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _subplots(figsize=(6.4, 4.0))
     for name, folder in members:
         log = read_table(folder / "log.csv")
         if log:
@@ -346,28 +438,54 @@ def family_figures(study_dir):
     return written
 
 
-def pareto_figure(study_dir):
-    """``pareto_front.png``: pairwise projections and a 3D scatter of every algorithm's front,
-    with the weighted optima of ``study.json`` marked."""
-    import matplotlib.pyplot as plt
+def _front_points(path):
+    t = read_table(path) if Path(path).exists() else {}
+    return (np.column_stack([t["ext_norm"], t["int_norm"], t["c_norm"]]) if t
+            else np.zeros((0, 3)))
 
+
+def outside_reference(P, reference_point=(0.0, 3.0, 0.0)):
+    """Which points (ext, int, c) (k, 3) add nothing to the hypervolume: F = (-ext, int, -c)
+    not strictly better than the reference point in every objective."""
+    F = np.column_stack([-P[:, 0], P[:, 1], -P[:, 2]]) if len(P) else np.zeros((0, 3))
+    return ~np.all(F < np.asarray(reference_point, dtype=float), axis=1)
+
+
+def pareto_figure(study_dir):
+    """``pareto_front.png``: pairwise projections and a 3D scatter of every algorithm's front
+    (its final population; its archive of every evaluated design when saved), with the
+    weighted optima of ``study.json`` and the points outside the hypervolume reference point
+    marked."""
     out = Path(study_dir)
     study = _read_json(out / "study.json")
+    ref = tuple(study.get("reference_point", (0.0, 3.0, 0.0)))
     names = ("bar Pi_ext", "bar Pi_int", "bar Pi_c")
-    fronts = {}
+    fronts, archives = {}, {}
     for label, f in study["fronts"].items():
-        t = read_table(out / f["folder"] / "front.csv")
-        fronts[label] = (np.column_stack([t["ext_norm"], t["int_norm"], t["c_norm"]])
-                         if t else np.zeros((0, 3)))
+        fronts[label] = _front_points(out / f["folder"] / "front.csv")
+        A = _front_points(out / f["folder"] / "archive_front.csv")
+        if len(A):
+            archives[label] = A
     W = np.array([[-w["F"][0], w["F"][1], -w["F"][2]] for w in study["weighted_optima"]]) \
         if study["weighted_optima"] else np.zeros((0, 3))
-    fig = plt.figure(figsize=(10, 8.5))
+    allP = [P for P in list(fronts.values()) + list(archives.values()) if len(P)]
+    out_all = np.vstack(allP)[outside_reference(np.vstack(allP), ref)] if allP else []
+    fig = Figure(figsize=(10, 8.5))
     pairs = [(0, 1), (0, 2), (1, 2)]
     markers = ["o", "s", "^", "D"]
     for k, (a, b) in enumerate(pairs):
         ax = fig.add_subplot(2, 2, k + 1)
+        for j, (label, P) in enumerate(archives.items()):
+            ax.scatter(P[:, a], P[:, b], s=4, marker=".", color=f"C{j}", alpha=0.25,
+                       label=f"{label}: archive ({len(P)})")
         for j, (label, P) in enumerate(fronts.items()):
-            ax.scatter(P[:, a], P[:, b], s=12, marker=markers[j % 4], alpha=0.7, label=label)
+            ax.scatter(P[:, a], P[:, b], s=12, marker=markers[j % 4], color=f"C{j}",
+                       alpha=0.7, label=f"{label}: population ({len(P)})")
+        if len(out_all):
+            ax.scatter(out_all[:, a], out_all[:, b], s=40, marker="x", color="tab:red",
+                       lw=0.8, label=f"outside the HV reference point ({len(out_all)})")
+        if 1 in (a, b):  # bar Pi_int = 3: the reference point's bound
+            (ax.axvline if a == 1 else ax.axhline)(ref[1], color="tab:red", ls="--", lw=0.8)
         if len(W):
             ax.scatter(W[:, a], W[:, b], s=90, marker="*", color="k", label="weighted optima")
             for w, p in zip(study["weighted_optima"], W):
@@ -380,28 +498,38 @@ def pareto_figure(study_dir):
             ax.legend(fontsize=7)
     ax = fig.add_subplot(2, 2, 4, projection="3d")
     for j, (label, P) in enumerate(fronts.items()):
-        ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=10, marker=markers[j % 4], label=label)
+        ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=10, marker=markers[j % 4], color=f"C{j}",
+                   label=label)
     if len(W):
         ax.scatter(W[:, 0], W[:, 1], W[:, 2], s=80, marker="*", color="k")
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_zlabel(names[2])
+    units = ""
+    for f in study["fronts"].values():
+        r = (_read_json(out / f["folder"] / "summary.json").get("reference")
+             if (out / f["folder"] / "summary.json").exists() else None)
+        if r:
+            units = ("; energies normalised by the reference strip's (Pi_ext "
+                     + ", Pi_int^max ".join(f"{ATTOJOULE_PER_ENERGY_UNIT * r[k]:.0f}"
+                                             for k in ("Pi_ext", "Pi_int_max"))
+                     + f", Pi_c {ATTOJOULE_PER_ENERGY_UNIT * r['Pi_c']:.0f} e-18 J)")
+            break
     fig.suptitle("Non-dominated designs: maximise bar Pi_ext and bar Pi_c, minimise bar Pi_int "
-                 "(F = (-ext, int, -c), docs/model.md §4); stars: weighted optima (c_p, c_c)",
-                 fontsize=9)
+                 "(F = (-ext, int, -c), docs/model.md §4)\nhypervolume reference point "
+                 f"{tuple(float(v) for v in ref)}: dashed line; crosses: points outside it; "
+                 f"stars: weighted optima (c_p, c_c)\n{units.lstrip('; ')}", fontsize=9)
     fig.tight_layout()
     return _save(fig, out / "pareto_front.png")
 
 
 def comparison_figure(study_dir):
     """``comparison.png``: best Psi so far against evaluations, per algorithm and seed."""
-    import matplotlib.pyplot as plt
-
     out = Path(study_dir)
     study = _read_json(out / "study.json")
     B = study["max_evaluations"]
-    fig, ax = plt.subplots(figsize=(7, 4.4))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, ax = _subplots(figsize=(7, 4.4))
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, a in enumerate(study["algorithms"]):
         col = colors[j % len(colors)]
         curves = []
@@ -435,11 +563,9 @@ def comparison_figure(study_dir):
 
 def check_figure(study_dir):
     """``ga_check.png``: relative error of the best cost against generation, per seed."""
-    import matplotlib.pyplot as plt
-
     out = Path(study_dir)
     s = _read_json(out / "summary.json")
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _subplots(figsize=(6.4, 4.0))
     for seed, r in s["seeds"].items():
         err = np.maximum(np.asarray(r["rel_error"], dtype=float), 1e-17)
         ax.semilogy(np.arange(len(err)), err, lw=0.8, alpha=0.7)
@@ -457,11 +583,9 @@ def check_figure(study_dir):
 def pareto_hypervolume_figure(study_dir):
     """``hypervolume.png``: the hypervolume against evaluations of every algorithm of a
     Pareto study (from their ``log.csv``)."""
-    import matplotlib.pyplot as plt
-
     out = Path(study_dir)
     study = _read_json(out / "study.json")
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _subplots(figsize=(6.4, 4.0))
     for label, f in study["fronts"].items():
         log = read_table(out / f["folder"] / "log.csv")
         if log:

@@ -156,6 +156,10 @@ class CMAES(Algorithm):
         self.n_restarts_done = 0
         self._lam = self.pop_size
 
+    def __repr__(self):
+        return (f"CMAES(sigma={self.sigma:g}, pop_size={self.pop_size}, restarts={self.restarts}"
+                f", n_x0={self.n_x0})")
+
     # ---- pymoo hooks ---------------------------------------------------------------------
 
     def _setup(self, problem, **kwargs):

@@ -188,6 +188,13 @@ class PaperGA(Algorithm):
 
     # ---- pymoo hooks ---------------------------------------------------------------------
 
+    def __repr__(self):
+        n = getattr(self.termination, "n_max_gen", None)
+        gens = f", generations={int(n) - 1}" if n is not None and n != float("inf") else ""
+        return (f"PaperGA(n_total={self.n_total}, n_child={self.n_child}, n_new={self.n_new}, "
+                f"n_mut={self.n_mut}, mu_abs={self.mu_abs:g}, mu_rel={self.mu_rel:g}, "
+                f"mu={self.mu:g}{gens})")
+
     def _setup(self, problem, **kwargs):
         if problem.n_obj != 1:
             raise ValueError(f"PaperGA is single-objective, the problem has n_obj={problem.n_obj}")

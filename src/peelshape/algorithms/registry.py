@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import numbers
 
-from pymoo.algorithms.moo.nsga2 import NSGA2
-from pymoo.algorithms.moo.nsga3 import NSGA3
-from pymoo.algorithms.soo.nonconvex.de import DE
-from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.algorithms.soo.nonconvex.pso import PSO
+from pymoo.algorithms.moo.nsga2 import NSGA2 as _PymooNSGA2
+from pymoo.algorithms.moo.nsga3 import NSGA3 as _PymooNSGA3
+from pymoo.algorithms.soo.nonconvex.de import DE as _PymooDE
+from pymoo.algorithms.soo.nonconvex.ga import GA as _PymooGA
+from pymoo.algorithms.soo.nonconvex.pso import PSO as _PymooPSO
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.termination.max_gen import MaximumGenerationTermination
@@ -59,6 +59,41 @@ from peelshape.operators import (
 )
 
 __all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "make_algorithm"]
+
+
+class _Described:
+    """Mixin: a short repr naming the registry entry and the options that differ from its
+    defaults (pymoo's algorithms have none; they show ``<object at 0x..>``)."""
+
+    _registry_name = None
+    _registry_options = None
+
+    def __repr__(self):
+        opts = ", ".join(f"{k}={v!r}" for k, v in (self._registry_options or {}).items())
+        n = getattr(self.termination, "n_max_gen", None)
+        gen = f", n_gen={n}" if n is not None and n != float("inf") else ""
+        return f"{type(self).__name__}({self._registry_name!r}{', ' if opts else ''}{opts}{gen})"
+
+
+# thin module-level subclasses (so that checkpoints pickle them) with that repr
+class GA(_Described, _PymooGA):
+    pass
+
+
+class DE(_Described, _PymooDE):
+    pass
+
+
+class PSO(_Described, _PymooPSO):
+    pass
+
+
+class NSGA2(_Described, _PymooNSGA2):
+    pass
+
+
+class NSGA3(_Described, _PymooNSGA3):
+    pass
 
 
 def _sampling(o):
@@ -193,6 +228,9 @@ def make_algorithm(name, problem, options=None):
         raise ValueError(f"{name!r} is multi-objective, the problem has n_obj={n_obj}")
     merged = {**defaults, **{k: v for k, v in options.items() if k != "n_gen"}}
     algorithm = builder(problem, merged)
+    if isinstance(algorithm, _Described):
+        algorithm._registry_name = name
+        algorithm._registry_options = {k: v for k, v in merged.items() if defaults[k] != v}
     n_gen = options.get("n_gen")
     if n_gen is not None:
         if isinstance(n_gen, bool) or not isinstance(n_gen, numbers.Integral) or n_gen < 1:

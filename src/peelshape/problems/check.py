@@ -53,6 +53,9 @@ class GACheckProblem(Problem):
             curves=(CurveSpec(-CHECK_X_BOUND, CHECK_X_BOUND, None, "x"),), n_nodes=1
         )
 
+    def __repr__(self):
+        return "GACheckProblem(eq. (22), x in [-15, 15], minimum 0.5 at x = 0)"
+
     def _evaluate(self, X, out, *args, **kwargs):
         # X: (m, 1) -> F: (m, 1)
         out["F"] = check_cost(X[:, :1])

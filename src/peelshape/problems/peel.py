@@ -485,6 +485,17 @@ class PeelProblem(Problem):
         """Objectives of detached designs: arrays (k,) -> (k, n_obj)."""
         raise NotImplementedError
 
+    def _repr_head(self):
+        return ""
+
+    def __repr__(self):
+        sp = self.design_space
+        runner = "serial" if self.runner is None else repr(self.runner)
+        return (f"{type(self).__name__}({self._repr_head()}n_var={self.n_var}, n_el_opt="
+                f"{sp.n_el_opt}, V_max={sp.V_max:g}, n_el_h={self.n_el_h}, contact_length="
+                f"{self.contact_length:g}, solver_options={self.solver_options}, backend="
+                f"{self.backend!r}, repair={self.repair}, runner={runner})")
+
 
 class WeightedPeelProblem(PeelProblem):
     """Minimise ``Psi = c_p / ext_norm + int_norm + c_c / c_norm`` (model.md §4), ``n_obj = 1``.
@@ -517,6 +528,9 @@ class WeightedPeelProblem(PeelProblem):
 
     def _objectives(self, ext_norm, int_norm, c_norm):
         return weighted_cost(ext_norm, int_norm, c_norm, self.c_p, self.c_c)[:, None]
+
+    def _repr_head(self):
+        return f"c_p={self.c_p:g}, c_c={self.c_c:g}, "
 
 
 class ThreeObjectivePeelProblem(PeelProblem):

@@ -159,42 +159,78 @@ def run_report(summary):
     if summary.get("description"):
         lines += [summary["description"].strip(), ""]
     lines += [UNITS_LINE, ""]
+    multi = summary.get("kind") == "pareto"
+    if multi:
+        what = ("three objectives F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf) "
+                "(docs/model.md §4); the best design below is the front member with the least "
+                "Psi at c_p = c_c = 1 (a choice for the report, not a weighting of the run)")
+    else:
+        what = f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}"
     lines += ["## Settings", "",
-              f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}, V_max = {p['V_max']:g}, "
+              f"{what}, V_max = {p['V_max']:g}, "
               f"L_c = {p['contact_length']:g} (L = {p['length']:g}), n_el_opt = {p['n_el_opt']}, "
               f"n_el_h = {p['n_el_h']}, du_max = {p['du_max']:g}, backend {p['backend']}; "
               f"{summary.get('generations')} generations; algorithm options "
               f"`{summary['algorithm']['options']}`.", ""]
     lines += _machine_lines(summary) + [""]
-    notes = _setting_note(summary)
-    row = paper_row(p)
-    lines += ["## Result against the paper (docs/validation.md §2)", ""]
+    notes = _setting_note(summary) if not multi else []
+    row = None if multi else paper_row(p)
+    if multi:
+        lines += ["## Fronts", "",
+                  "Non-dominated feasible designs (hypervolume with reference point "
+                  f"{tuple(summary.get('hv_reference', (0.0, 3.0, 0.0)))}):", "",
+                  "| front | designs | hypervolume |", "|---|---|---|",
+                  f"| final population | {summary.get('n_nondominated')} | "
+                  f"{fmt(summary.get('hypervolume'))} |"]
+        if summary.get("archive_size") is not None:
+            since = summary.get("archive_from_generation", 0)
+            lines.append(f"| archive of every evaluated design"
+                         f"{f' (from generation {since})' if since else ''} | "
+                         f"{summary['archive_size']} | {fmt(summary.get('archive_hypervolume'))} |")
+        lines.append("")
     if row is None:
-        lines += ["No paper value for these parameters.", ""]
+        # a study of the project's own (or a three-objective member): no paper column
+        lines += ["## Result" if not multi else "## The least-Psi member of the front", "",
+                  "The paper reports no result for these settings (docs/validation.md §2)."
+                  if not multi else "The paper has no multi-objective result to compare with.",
+                  "", "| quantity | this run |", "|---|---|"]
+        for key, label in _QUANTITIES:
+            lines.append(f"| {label}{' (c_p = c_c = 1)' if multi and key == 'best_psi' else ''}"
+                         f" | {fmt(summary.get(key))} |")
+        bench = summary.get("benchmark")
+        if bench:
+            h, w = bench["shape"]
+            lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} |")
+            lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | {fmt(bench['u_inf_ratio'], 3)} |")
+        lines.append(f"| X(L) / L of the reference configuration | "
+                     f"{fmt(summary.get('tip_x_ratio'))} |")
+        lines.append("")
     else:
-        lines += [f"Paper: Sect. {row['section']}"
+        lines += ["## Result against the paper", "",
+                  f"Paper: Sect. {row['section']}"
                   + ("" if row["exact_mesh"] else " (paper row for n_el_opt = 50)")
                   + ("; Psi derived from the paper's energies with eq. (12)"
-                     if row["psi_derived"] else "") + ".", ""]
-    lines += ["| quantity | this run | paper | difference | relative |", "|---|---|---|---|---|"]
-    for key, label in _QUANTITIES:
-        ours = summary.get(key)
-        paper = row.get(key) if row else None
-        d, r = _diff(ours, paper)
-        lines.append(f"| {label} | {fmt(ours)} | {fmt(paper, 3)} | {d} | {r} |")
-    bench = summary.get("benchmark")
-    if bench:
-        h, w = bench["shape"]
-        paper_b = PAPER_BENCHMARK.get((h, w), (None,))[0]
-        d, r = _diff(bench["psi"], paper_b)
-        lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} | {fmt(paper_b, 3)} | "
-                     f"{d} | {r} |")
-        lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | {fmt(bench['u_inf_ratio'], 3)} | "
-                     f"≈ 2 (\"nearly twice\") | | |")
-    lines.append(f"| X(L) / L of the reference configuration | {fmt(summary.get('tip_x_ratio'))}"
-                 f" | {PAPER_NOTES['tip_x_ratio'] if row and row['section'] == '4.2' else '-'}"
-                 " | | |")
-    lines.append("")
+                     if row["psi_derived"] else "") + " (docs/validation.md §2).", ""]
+        lines += ["| quantity | this run | paper | difference | relative |",
+                  "|---|---|---|---|---|"]
+        for key, label in _QUANTITIES:
+            ours = summary.get(key)
+            paper = row.get(key)
+            d, r = _diff(ours, paper)
+            lines.append(f"| {label} | {fmt(ours)} | {fmt(paper, 3)} | {d} | {r} |")
+        bench = summary.get("benchmark")
+        if bench:
+            h, w = bench["shape"]
+            paper_b = PAPER_BENCHMARK.get((h, w), (None,))[0]
+            d, r = _diff(bench["psi"], paper_b)
+            lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} | "
+                         f"{fmt(paper_b, 3)} | {d} | {r} |")
+            lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | "
+                         f"{fmt(bench['u_inf_ratio'], 3)} | ≈ 2 (\"nearly twice\") | | |")
+        lines.append(f"| X(L) / L of the reference configuration | "
+                     f"{fmt(summary.get('tip_x_ratio'))} | "
+                     f"{PAPER_NOTES['tip_x_ratio'] if row['section'] == '4.2' else '-'} | | |")
+        lines.append("")
     if notes:
         lines += ["Notes: " + "; ".join(notes) + ".", ""]
     lines += ["## Checks", ""]
@@ -219,8 +255,14 @@ def run_report(summary):
                      if row["section"] == "4.2" else
                      f"- paper's description of the shapes: {PAPER_NOTES['shape_4_5']}")
         lines.append(f"- this run: {summary.get('shape_description', '-')}")
-    lines += ["", "Files: `summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, "
-              "`log.csv`, `population.npz`, `config.yaml`, plots `*.png`.", ""]
+    elif summary.get("shape_description"):
+        lines.append(f"- shape: {summary['shape_description']}")
+    files = ("`summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, `log.csv`, "
+             "`population.npz`, `config.yaml`, plots `*.png`")
+    if multi:
+        files += (", `front.csv` / `front_designs.npz` (the population's front), "
+                  "`archive_front.csv` / `archive_designs.npz` (the archive)")
+    lines += ["", f"Files: {files}.", ""]
     return "\n".join(lines)
 
 
@@ -300,10 +342,15 @@ def pareto_report(study, fronts, weighted):
               f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
     if study.get("quick"):
         lines += ["**quick mode** (`--quick`).", ""]
-    lines += ["| algorithm | non-dominated | hypervolume | evaluations | least Psi (c_p = c_c = 1) "
-              "| wall s |", "|---|---|---|---|---|---|"]
+    lines += ["Population: the non-dominated feasible designs of the final population. Archive: "
+              "every non-dominated feasible design evaluated during the run (- : a run made "
+              "before the archive was kept).", "",
+              "| algorithm | population: designs | population: hypervolume | archive: designs | "
+              "archive: hypervolume | evaluations | least Psi (c_p = c_c = 1) | wall s |",
+              "|---|---|---|---|---|---|---|---|"]
     for label, f in fronts:
         lines.append(f"| {label} | {f['n_nondominated']} | {fmt(f['hypervolume'])} | "
+                     f"{fmt(f.get('archive_size'))} | {fmt(f.get('archive_hypervolume'))} | "
                      f"{f['n_evaluations']} | {fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
     lines.append("")
     hist = [(label, f.get("hv_history") or []) for label, f in fronts]

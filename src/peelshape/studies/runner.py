@@ -337,6 +337,84 @@ def _front(pop):
     return nd[np.sort(first)]
 
 
+def _empty_archive(n_var):
+    return {"F": np.zeros((0, 3)), "X_eval": np.zeros((0, n_var)), "u_inf": np.zeros(0),
+            "evaluation": np.zeros(0, dtype=int)}
+
+
+def _dominated_by(A, B):
+    """Which rows of A (k, m) some row of B (j, m) dominates (no worse everywhere, better
+    somewhere; minimisation)."""
+    if len(A) == 0 or len(B) == 0:
+        return np.zeros(len(A), dtype=bool)
+    le = np.all(B[None, :, :] <= A[:, None, :], axis=2)
+    lt = np.any(B[None, :, :] < A[:, None, :], axis=2)
+    return np.any(le & lt, axis=1)
+
+
+def update_archive(archive, F, X_eval, u_inf, evaluation):
+    """The archive of every non-dominated feasible design evaluated, updated with one batch.
+
+    Unbounded (no truncation): a point leaves only when a new one dominates it. A new point
+    whose F equals an archived one (or an earlier one of the batch) is not added. The order is
+    deterministic (survivors in their order, then the new points in batch order), so a resumed
+    run rebuilds the same archive bit for bit.
+
+    Parameters
+    ----------
+    archive : dict
+        ``F`` (k, 3), ``X_eval`` (k, n_var), ``u_inf`` (k,), ``evaluation`` (k,) (1-based
+        evaluation count of each point).
+    F, X_eval, u_inf, evaluation : arrays of the batch's feasible designs (j, 3), (j, n_var),
+        (j,), (j,).
+
+    Returns
+    -------
+    dict
+        The new archive (the arrays are new objects).
+    """
+    F = np.asarray(F, dtype=float).reshape(-1, 3)
+    if len(F) == 0:
+        return archive
+    A = archive["F"]
+    keep_new = ~_dominated_by(F, A) & ~_dominated_by(F, F)
+    for j in np.flatnonzero(keep_new):  # exact duplicates of archived or earlier points
+        if (len(A) and np.any(np.all(A == F[j], axis=1))) or \
+                np.any(np.all(F[:j][keep_new[:j]] == F[j], axis=1)):
+            keep_new[j] = False
+    survivors = ~_dominated_by(A, F[keep_new])
+    return {"F": np.vstack([A[survivors], F[keep_new]]),
+            "X_eval": np.vstack([archive["X_eval"][survivors],
+                                 np.asarray(X_eval, dtype=float)[keep_new]]),
+            "u_inf": np.concatenate([archive["u_inf"][survivors],
+                                     np.asarray(u_inf, dtype=float)[keep_new]]),
+            "evaluation": np.concatenate([archive["evaluation"][survivors],
+                                          np.asarray(evaluation, dtype=int)[keep_new]])}
+
+
+def _archive_generation(algorithm, state):
+    """Add this generation's feasible evaluated designs (``algorithm.off``) to the archive."""
+    off = algorithm.off
+    n_var = algorithm.problem.n_var
+    archive = state.get("archive")
+    if archive is None:
+        archive = state["archive"] = _empty_archive(n_var)
+        # an old checkpoint without an archive: the archive starts here
+        state["archive_from_generation"] = len(state["rows"])
+    if off is None or not len(off):
+        return
+    ok = np.flatnonzero(_feasible(off))
+    if not len(ok):
+        return
+    n_eval = int(algorithm.evaluator.n_eval)
+    first = n_eval - len(off) + 1
+    u_inf = _individuals(off, "u_inf")
+    state["archive"] = update_archive(
+        archive, np.asarray(off.get("F"), dtype=float)[ok], _evaluated_X(off)[ok],
+        (np.zeros(len(off)) if u_inf is None else np.asarray(u_inf, dtype=float))[ok],
+        first + ok)
+
+
 def _generation_row(spec, algorithm, state, generation, elapsed):
     pop, off = algorithm.pop, algorithm.off
     n_eval = int(algorithm.evaluator.n_eval)
@@ -458,6 +536,9 @@ def _run_optimisation(spec, out, runner, resume, progress):
         algorithm.setup(problem, termination=spec.termination(), seed=int(spec.seed))
         state = {"algorithm": algorithm, "rows": [], "n_eval_rows": 0, "best": None,
                  "elapsed": 0.0, "segments": 0}
+        if spec.multi:
+            state["archive"] = _empty_archive(problem.n_var)
+            state["archive_from_generation"] = 0
         write_text_atomic(out / "config.yaml", dump_config(spec.config, source=spec.source,
                                                            quick=spec.quick))
     # the log files always restart from the checkpoint's rows (a kill may have left one more)
@@ -471,6 +552,8 @@ def _run_optimisation(spec, out, runner, resume, progress):
            "gen0": state["rows"][-1]["generation"] if state["rows"] else -1}
     while algorithm.has_next():
         algorithm.next()
+        if spec.multi:
+            _archive_generation(algorithm, state)
         generation = len(state["rows"])
         elapsed = elapsed0 + time.perf_counter() - t_start
         row = _generation_row(spec, algorithm, state, generation, elapsed)
@@ -552,8 +635,9 @@ def _curve_arrays(prefix, result):
 def _parameters(spec, problem):
     p = spec.problem
     L = p["length"]
-    return {"c_p": float(p["c_p"]) if not spec.multi else 1.0,
-            "c_c": float(p["c_c"]) if not spec.multi else 1.0,
+    return {"objectives": "three" if spec.multi else "weighted",
+            "c_p": float(p["c_p"]) if not spec.multi else None,
+            "c_c": float(p["c_c"]) if not spec.multi else None,
             "V_max": float(p["V_max"]),
             "contact_length": float(problem.contact_length),
             "n_el_opt": int(p["n_el_opt"]), "n_el_h": int(problem.n_el_h),
@@ -601,6 +685,31 @@ def _write_front(out, spec, algorithm):
     return rows, idx, best
 
 
+def _write_archive(out, algorithm, state):
+    """archive_front.csv / archive_designs.npz: every non-dominated feasible design evaluated
+    (:func:`update_archive`); returns (size, hypervolume)."""
+    archive = state.get("archive") or _empty_archive(algorithm.problem.n_var)
+    space = algorithm.problem.design_space
+    F, Xe = archive["F"], archive["X_eval"]
+    rows = []
+    for k in range(len(F)):
+        e, it, c = -F[k, 0], F[k, 1], -F[k, 2]
+        rows.append({"index": k, "evaluation": int(archive["evaluation"][k]),
+                     "F_1": float(F[k, 0]), "F_2": float(F[k, 1]), "F_3": float(F[k, 2]),
+                     "ext_norm": float(e), "int_norm": float(it), "c_norm": float(c),
+                     "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
+                     "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
+                     "u_inf": float(archive["u_inf"][k])})
+    cols = ("index", "evaluation", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm",
+            "psi_11", "volume_ratio", "u_inf")
+    write_csv(out / "archive_front.csv", _FRONT_UNITS + "; evaluation: 1-based count", cols,
+              rows)
+    np.savez_compressed(out / "archive_designs.npz", X_eval=Xe, F=F,
+                        evaluation=archive["evaluation"],
+                        units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
+    return len(F), hypervolume(F)
+
+
 def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
     problem = algorithm.problem
     space = problem.design_space
@@ -612,8 +721,11 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner):
             raise RunError(f"[{spec.label}] no feasible design in the final population")
         best = _record_of(algorithm.pop, int(idx[k]))
         best_psi_run = rows[k]["psi_11"]
+        n_arch, hv_arch = _write_archive(out, algorithm, state)
         extra = {"n_nondominated": len(rows),
                  "hypervolume": hypervolume([[r["F_1"], r["F_2"], r["F_3"]] for r in rows]),
+                 "archive_size": n_arch, "archive_hypervolume": hv_arch,
+                 "archive_from_generation": state.get("archive_from_generation", 0),
                  "hv_reference": list(HV_REFERENCE)}
         c_p = c_c = 1.0
     else:
@@ -882,6 +994,8 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick):
              "machine": machine_description(), "units": UNITS,
              "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
                                 "hypervolume": s["hypervolume"],
+                                "archive_size": s.get("archive_size"),
+                                "archive_hypervolume": s.get("archive_hypervolume"),
                                 "n_evaluations": s["n_evaluations"], "wall_s": s["wall_s"],
                                 "best_psi": s["best_psi"],
                                 "hv_history": _hv_history(out / label)} for label, s in runs},
