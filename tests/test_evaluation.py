@@ -106,3 +106,36 @@ def test_dask_local_cluster_gives_the_same_result(serial_run):
         assert runner.map(square, [6]) == [36]  # closing the remote client kept the cluster
     np.testing.assert_array_equal(Xd, X)
     np.testing.assert_array_equal(Fd, F)
+
+
+def _initialised(*_):
+    from peelshape.evaluation import worker_initialised
+
+    return worker_initialised()
+
+
+def test_dask_workers_that_join_after_connecting_are_initialised():
+    """A cluster that grows after the client connected (as SLURM / PBS clusters do): the
+    worker plugin initialises the late workers, and the runner records the workers it got."""
+    import time
+
+    from distributed import LocalCluster
+
+    # no pre-spawn environment here: only the plugin can make the workers single-threaded
+    with LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        with DaskRunner(address=cluster.scheduler_address) as runner:
+            assert runner.n_workers == 1  # none yet: "at least 1"
+            cluster.scale(2)
+            runner.client.wait_for_workers(2, timeout=120)
+            deadline = time.monotonic() + 60
+            while True:  # the plugin runs as each worker registers
+                done = runner.client.run(_initialised)
+                if len(done) == 2 and all(done.values()) or time.monotonic() > deadline:
+                    break
+                time.sleep(0.2)
+            assert len(done) == 2 and all(done.values()), done
+            assert runner.map(square, range(4)) == [0, 1, 4, 9]
+            assert runner.n_workers == 2
+            envs = runner.map(thread_environment, range(2))
+            assert all(env == {n: "1" for n in THREAD_VARIABLES} for env in envs)

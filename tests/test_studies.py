@@ -283,6 +283,8 @@ def test_sigkill_mid_generation_then_resume_is_bit_identical(name, tmp_path):
     s1 = json.loads((folder / "summary.json").read_text())
     assert s0["best_psi"] == s1["best_psi"] and s1["segments"] == 2
     assert s0["n_evaluations"] == s1["n_evaluations"]
+    if kind == "pareto":  # the archive of every non-dominated design survives the kill
+        _assert_same_archive(_run_folder(ref, kind, name), folder)
     # the log restarted from the checkpoint: one row per generation, no duplicates
     gens = [int(row["generation"]) for row in csv.DictReader(
         line for line in (folder / "log.csv").read_text().splitlines()
@@ -293,6 +295,17 @@ def test_sigkill_mid_generation_then_resume_is_bit_identical(name, tmp_path):
     r = cli("run", cfg_path, "--quick", "--out", out, "--no-plots")
     assert r.returncode == 0 and "not recomputed" in r.stdout
     assert (folder / "summary.json").stat().st_mtime_ns == mtime
+
+
+def _assert_same_archive(a, b):
+    sa = json.loads((a / "summary.json").read_text())
+    sb = json.loads((b / "summary.json").read_text())
+    assert sa["archive_size"] == sb["archive_size"] >= sa["n_nondominated"] > 0
+    assert sa["archive_hypervolume"] == sb["archive_hypervolume"] >= sa["hypervolume"]
+    with np.load(a / "archive_designs.npz") as da, np.load(b / "archive_designs.npz") as db:
+        for key in ("X_eval", "F", "evaluation"):
+            assert np.array_equal(da[key], db[key])
+    assert (a / "archive_front.csv").read_text() == (b / "archive_front.csv").read_text()
 
 
 class _Stop(KeyboardInterrupt):
@@ -321,6 +334,8 @@ def test_interrupted_then_resumed_equals_uninterrupted(name, tmp_path):
     X0, F0 = _population(tmp_path / "ref" / sub)
     X1, F1 = _population(tmp_path / "cut" / sub)
     assert np.array_equal(X0, X1) and np.array_equal(F0, F1)
+    if multi:
+        _assert_same_archive(tmp_path / "ref" / sub, tmp_path / "cut" / sub)
 
 
 def test_cmaes_state_survives_pickling():

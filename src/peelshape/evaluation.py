@@ -39,6 +39,8 @@ __all__ = [
     "ProcessRunner",
     "DaskRunner",
     "make_runner",
+    "one_thread_plugin",
+    "worker_initialised",
 ]
 
 #: Environment variables that size the thread pools of OpenMP, OpenBLAS and MKL (set while
@@ -102,6 +104,36 @@ def _init_worker():
     limits = _threadpool_limits()
     if limits is not None:
         _WORKER_LIMITS.append(limits)
+
+
+def worker_initialised():
+    """Whether :func:`_init_worker` ran in this process (for checks on the workers)."""
+    return bool(_WORKER_LIMITS) and all(os.environ.get(n) == "1" for n in WORKER_VARIABLES)
+
+
+#: Name of the worker plugin a :class:`DaskRunner` registers (one per scheduler).
+WORKER_PLUGIN_NAME = "peelshape-one-thread"
+
+
+def one_thread_plugin():
+    """A :class:`distributed.WorkerPlugin` that runs :func:`_init_worker` on every worker.
+
+    Registered with ``client.register_plugin``, it runs on the workers already connected and
+    on every worker that joins later (a SLURM / PBS cluster's workers start as their batch
+    jobs do, after the client has connected). The class is made here so that this module
+    imports Dask only when a Dask runner is made; it travels to the workers by value
+    (cloudpickle) and calls :func:`_init_worker` by reference.
+    """
+    from distributed import WorkerPlugin
+
+    class OneThreadPlugin(WorkerPlugin):
+        name = WORKER_PLUGIN_NAME
+        idempotent = True
+
+        def setup(self, worker):
+            _init_worker()
+
+    return OneThreadPlugin()
 
 
 class Runner:
@@ -222,11 +254,17 @@ class DaskRunner(Runner):
 
     (``cluster.scheduler_address`` is a string such as ``"tcp://10.0.0.5:8786"``; the same
     string works as ``make_runner(dask="tcp://10.0.0.5:8786")`` or the CLI's ``--dask``
-    option.) Without dask-jobqueue, start ``dask scheduler --scheduler-file sched.json`` in one
-    job step and ``dask worker --scheduler-file sched.json --nthreads 1 --nworkers 1`` in each
-    of the others (srun), then read the address from ``sched.json``. The workers must be able
-    to import peelshape (same environment). On connection every worker runs the one-thread
-    initializer (:func:`_init_worker`).
+    option; docs/studies.md has the whole recipe.) Without dask-jobqueue, start
+    ``dask scheduler --scheduler-file sched.json`` in one job step and
+    ``dask worker --scheduler-file sched.json --nthreads 1 --nworkers 1`` in each of the others
+    (srun), then read the address from ``sched.json``. The workers must be able to import
+    peelshape (same environment). Every worker, connected already or joining later, runs the
+    one-thread initializer (:func:`_init_worker`) through a worker plugin
+    (:func:`one_thread_plugin`, registered with ``client.register_plugin``).
+
+    ``n_workers`` is the number of workers seen: the largest count of connected workers at any
+    :meth:`map` (or at connection, before the first), so a run on a cluster that grows records
+    the workers it got, not 1.
 
     Parameters
     ----------
@@ -245,11 +283,11 @@ class DaskRunner(Runner):
             import dask
             from distributed import LocalCluster
 
-            self.n_workers = _check_workers("n_workers", n_workers)
+            _check_workers("n_workers", n_workers)
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
             environ.update({name: "1" for name in WORKER_VARIABLES})
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-                self._cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1,
+                self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1,
                                              processes=True, dashboard_address=None)
             self._client = Client(self._cluster)
         else:
@@ -257,8 +295,20 @@ class DaskRunner(Runner):
                 raise ValueError(f"address must be a scheduler address string or None, "
                                  f"got {address!r}")
             self._client = Client(address)
-            self.n_workers = max(1, len(self._client.scheduler_info().get("workers", {})))
-        self._client.run(_init_worker)
+        # on the workers there now and on every worker that joins later
+        self._client.register_plugin(one_thread_plugin())
+        self._seen = 0
+        self._count_workers()
+
+    def _count_workers(self):
+        n = len(self._client.scheduler_info().get("workers", {}))
+        self._seen = max(self._seen, n)
+        return n
+
+    @property
+    def n_workers(self):
+        """Workers seen: the largest number connected at any ``map`` (at least 1)."""
+        return max(1, self._seen)
 
     @property
     def client(self):
@@ -278,6 +328,7 @@ class DaskRunner(Runner):
         finally:
             for f in futures:
                 f.release()
+            self._count_workers()  # a cluster that scales up while the batch runs
 
     def close(self):
         if self._client is not None:

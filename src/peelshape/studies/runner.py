@@ -548,7 +548,10 @@ def _run_optimisation(spec, out, runner, resume, progress):
     state["segments"] += 1
     elapsed0 = state["elapsed"]
     n_total_gen = spec.generations
-    seg = {"t0": t_start, "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
+    # rates and ETAs from here: the problem is built (the reference strip peeled, so the numba
+    # kernels are compiled or loaded), which a first run spends ~40 s on
+    seg = {"t0": time.perf_counter(),
+           "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
            "gen0": state["rows"][-1]["generation"] if state["rows"] else -1}
     while algorithm.has_next():
         algorithm.next()
