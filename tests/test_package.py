@@ -224,3 +224,21 @@ def test_progress_rate_leaves_the_set_up_out(monkeypatch, tmp_path):
     rate = float(re.search(r"\|\s*([\d.]+) evals/s", lines[0]).group(1))
     n = int(re.search(r"\| (\d+) evals", lines[0]).group(1))
     assert rate > n / 5.0, lines[0]
+
+
+# ---- comparisons only where they apply ---------------------------------------------------
+
+
+def test_reports_compare_with_the_paper_only_where_it_applies():
+    from peelshape.studies.report import run_report
+
+    s42 = json.loads((RUN_4_2 / "summary.json").read_text())
+    assert "## Result against the paper" in run_report(s42) and "Sect. 4.2" in run_report(s42)
+    custom = {**s42, "parameters": {**s42["parameters"], "c_p": 0.5}}
+    text = run_report(custom)
+    assert "against the paper" not in text and "| - |" not in text
+    assert "no result for these settings" in text
+    member = json.loads((ROOT / "studies/results/pareto/nsga2/summary.json").read_text())
+    text = run_report(member)
+    assert "c_p = 1, c_c = 1" not in text and "Sect. 4.2" not in text
+    assert "paper's description" not in text and "## Fronts" in text
