@@ -1,13 +1,13 @@
 """Algorithms by name: ``make_algorithm(name, problem, options)`` (configs and the CLI).
 
 Every algorithm draws its first population with :class:`~peelshape.operators.PaperSampling`
-(SPEC §5 A.1: valid random geometries), so no peel is spent on a random box sample that breaks
-~200 curvature constraints. How each keeps to box, curvature and volume afterwards:
+(docs/model.md §5 A.1: valid random geometries), so no peel is spent on a random box sample that
+breaks ~200 curvature constraints. How each keeps to box, curvature and volume afterwards:
 
 =========== ====================================================================================
 name        algorithm and constraint handling
 =========== ====================================================================================
-paper_ga    :class:`~peelshape.algorithms.PaperGA` (SPEC §5): its operators keep the constraints
+paper_ga    :class:`~peelshape.algorithms.PaperGA` (model.md §5): its operators keep the bounds
 ga          pymoo GA, SBX + PM, :class:`~peelshape.operators.DesignRepair` on every offspring
 de          pymoo DE (DE/rand/1/bin, CR 0.3, F 0.5), DesignRepair on every trial vector
 pso         pymoo PSO, :class:`~peelshape.operators.DesignRepair` on every new position
@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import numbers
 
-from pymoo.algorithms.moo.nsga2 import NSGA2
-from pymoo.algorithms.moo.nsga3 import NSGA3
-from pymoo.algorithms.soo.nonconvex.de import DE
-from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.algorithms.soo.nonconvex.pso import PSO
+from pymoo.algorithms.moo.nsga2 import NSGA2 as _PymooNSGA2
+from pymoo.algorithms.moo.nsga3 import NSGA3 as _PymooNSGA3
+from pymoo.algorithms.soo.nonconvex.de import DE as _PymooDE
+from pymoo.algorithms.soo.nonconvex.ga import GA as _PymooGA
+from pymoo.algorithms.soo.nonconvex.pso import PSO as _PymooPSO
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.termination.max_gen import MaximumGenerationTermination
@@ -59,6 +59,41 @@ from peelshape.operators import (
 )
 
 __all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "SIZE_OPTIONS", "make_algorithm"]
+
+
+class _Described:
+    """Mixin: a short repr naming the registry entry and the options that differ from its
+    defaults (pymoo's algorithms have none; they show ``<object at 0x..>``)."""
+
+    _registry_name = None
+    _registry_options = None
+
+    def __repr__(self):
+        opts = ", ".join(f"{k}={v!r}" for k, v in (self._registry_options or {}).items())
+        n = getattr(self.termination, "n_max_gen", None)
+        gen = f", n_gen={n}" if n is not None and n != float("inf") else ""
+        return f"{type(self).__name__}({self._registry_name!r}{', ' if opts else ''}{opts}{gen})"
+
+
+# thin module-level subclasses (so that checkpoints pickle them) with that repr
+class GA(_Described, _PymooGA):
+    pass
+
+
+class DE(_Described, _PymooDE):
+    pass
+
+
+class PSO(_Described, _PymooPSO):
+    pass
+
+
+class NSGA2(_Described, _PymooNSGA2):
+    pass
+
+
+class NSGA3(_Described, _PymooNSGA3):
+    pass
 
 
 def _sampling(o):
@@ -213,6 +248,9 @@ def make_algorithm(name, problem, options=None):
     _check_sizes(name, defaults, options)
     merged = {**defaults, **{k: v for k, v in options.items() if k != "n_gen"}}
     algorithm = builder(problem, merged)
+    if isinstance(algorithm, _Described):
+        algorithm._registry_name = name
+        algorithm._registry_options = {k: v for k, v in merged.items() if defaults[k] != v}
     n_gen = options.get("n_gen")
     if n_gen is not None:
         if isinstance(n_gen, bool) or not isinstance(n_gen, numbers.Integral) or n_gen < 1:

@@ -1,9 +1,9 @@
-"""The GA check problem of the paper's eq. (22) (SPEC §5 "GA check").
+"""The GA check problem of the paper's eq. (22) (docs/model.md §5 "GA check").
 
 ``Psi(x) = (1 - cos(2x) / 2)(x² + 1)`` on ``x in [-15, 15]``: one curve of one node, no
 curvature or volume constraint; the minimum is ``Psi(0) = 0.5``. Many local minima near
-``x = k pi`` make it a test of the paper's GA (SPEC §5: relative error of the best cost below
-1e-6 after ten generations for about 95 % of seeds).
+``x = k pi`` make it a test of the paper's GA (docs/validation.md §3: relative error of the best
+cost below 1e-6 after ten generations for about 95 % of seeds).
 """
 
 from __future__ import annotations
@@ -52,6 +52,9 @@ class GACheckProblem(Problem):
         self.genome_space = GenomeSpace(
             curves=(CurveSpec(-CHECK_X_BOUND, CHECK_X_BOUND, None, "x"),), n_nodes=1
         )
+
+    def __repr__(self):
+        return "GACheckProblem(eq. (22), x in [-15, 15], minimum 0.5 at x = 0)"
 
     def _evaluate(self, X, out, *args, **kwargs):
         # X: (m, 1) -> F: (m, 1)

@@ -1,10 +1,10 @@
-"""Markdown reports of study results, each value next to the paper's (SPEC §6, §7).
+"""Markdown reports of study results, each value next to the paper's (docs/validation.md §1-2).
 
-The paper's numbers live in one table, :data:`PAPER_RESULTS` (from SPEC §6, which quotes
-Mergel, Sauer & Saxena 2014, Sect. 4), and :data:`PAPER_BENCHMARK` (SPEC §7, the paper's
-Table 2). A run is matched to a paper row by its parameters (:func:`paper_row`). Every report
-states its units: energies are normalised by the reference strip (dimensionless), lengths in
-L0 = 1 nm, energies in E L0^3, forces in E L0^2 (E = 2 GPa).
+The paper's numbers live in one table, :data:`PAPER_RESULTS` (Mergel, Sauer & Saxena 2014,
+Sect. 4; docs/validation.md §2), and :data:`PAPER_BENCHMARK` (the paper's Table 2;
+docs/validation.md §1). A run is matched to a paper row by its parameters (:func:`paper_row`).
+Every report states its units: energies are normalised by the reference strip (dimensionless),
+lengths in L0 = 1 nm, energies in E L0^3, forces in E L0^2 (E = 2 GPa).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ __all__ = ["PAPER_RESULTS", "PAPER_BENCHMARK", "PAPER_BENCHMARK_TOP5", "PAPER_NO
 
 UNITS_LINE = ("Units: barred energies are normalised by the reference strip (H = 25, W = 150, "
               "L_c = 0.5 L) and dimensionless, as are Psi and V/V_max; lengths in L0 = 1 nm, "
-              "energies in E·L0³, forces in E·L0², E = 2 GPa (SPEC §1).")
+              "energies in E·L0³, forces in E·L0², E = 2 GPa (docs/model.md §1).")
 
-#: The paper's results (SPEC §6): key (c_p, c_c, V_max / 6e5, L_c / L, n_el_opt) ->
+#: The paper's results (docs/validation.md §2): key (c_p, c_c, V_max / 6e5, L_c / L, n_el_opt) ->
 #: (section, V/V_max, bar Pi_ext, bar Pi_int, bar Pi_c, Psi, Psi given by the paper?).
 #: Where the paper tables only the energies (Sect. 4.3), Psi is derived from them with eq. (12)
 #: and marked as derived. None: not reported.
@@ -45,7 +45,7 @@ PAPER_RESULTS = {
     (1.0, 1.0, 1.0, 0.75, 50): ("4.5", 0.999, 1.941, 0.609, 2.216, 1.575, True),
 }
 
-#: Further statements of the paper on 4.2 (SPEC §6).
+#: Further statements of the paper on 4.2 (docs/validation.md §2).
 PAPER_NOTES = {
     "benchmark_psi": 2.604,           # the best benchmark shape (H^(V), W^(I))
     "u_inf_ratio": 2.0,               # "detaches at nearly twice the u_inf of (H^(V), W^(I))"
@@ -57,7 +57,8 @@ PAPER_NOTES = {
     "check_share": 0.95,              # eq. (22): ~95 % of seeds below 1e-6 by generation 10
 }
 
-#: The paper's Table 2 rows quoted in SPEC §7: (H, W) -> (Psi, bar Pi_ext, bar Pi_int, bar Pi_c).
+#: Five rows of the paper's Table 2 (docs/validation.md §1):
+#: (H, W) -> (Psi, bar Pi_ext, bar Pi_int, bar Pi_c).
 PAPER_BENCHMARK = {
     ("V", "I"): (2.604, 1.141, 0.902, 1.212),
     ("III", "III"): (3.000, 1.000, 1.000, 1.000),
@@ -66,7 +67,7 @@ PAPER_BENCHMARK = {
     ("I", "I"): (3.992, 1.682, 2.573, 1.212),
 }
 
-#: The paper's five best benchmark shapes, in order (SPEC §7).
+#: The paper's five best benchmark shapes, in order (docs/validation.md §1).
 PAPER_BENCHMARK_TOP5 = [("V", "I"), ("IV", "I"), ("V", "II"), ("IV", "II"), ("V", "III")]
 
 _V_MAX_PAPER = 6e5
@@ -158,42 +159,78 @@ def run_report(summary):
     if summary.get("description"):
         lines += [summary["description"].strip(), ""]
     lines += [UNITS_LINE, ""]
+    multi = summary.get("kind") == "pareto"
+    if multi:
+        what = ("three objectives F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf) "
+                "(docs/model.md §4); the best design below is the front member with the least "
+                "Psi at c_p = c_c = 1 (a choice for the report, not a weighting of the run)")
+    else:
+        what = f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}"
     lines += ["## Settings", "",
-              f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}, V_max = {p['V_max']:g}, "
+              f"{what}, V_max = {p['V_max']:g}, "
               f"L_c = {p['contact_length']:g} (L = {p['length']:g}), n_el_opt = {p['n_el_opt']}, "
               f"n_el_h = {p['n_el_h']}, du_max = {p['du_max']:g}, backend {p['backend']}; "
               f"{summary.get('generations')} generations; algorithm options "
               f"`{summary['algorithm']['options']}`.", ""]
     lines += _machine_lines(summary) + [""]
-    notes = _setting_note(summary)
-    row = paper_row(p)
-    lines += ["## Result against the paper (SPEC §6)", ""]
+    notes = _setting_note(summary) if not multi else []
+    row = None if multi else paper_row(p)
+    if multi:
+        lines += ["## Fronts", "",
+                  "Non-dominated feasible designs (hypervolume with reference point "
+                  f"{tuple(summary.get('hv_reference', (0.0, 3.0, 0.0)))}):", "",
+                  "| front | designs | hypervolume |", "|---|---|---|",
+                  f"| final population | {summary.get('n_nondominated')} | "
+                  f"{fmt(summary.get('hypervolume'))} |"]
+        if summary.get("archive_size") is not None:
+            since = summary.get("archive_from_generation", 0)
+            lines.append(f"| archive of every evaluated design"
+                         f"{f' (from generation {since})' if since else ''} | "
+                         f"{summary['archive_size']} | {fmt(summary.get('archive_hypervolume'))} |")
+        lines.append("")
     if row is None:
-        lines += ["No paper value for these parameters.", ""]
+        # a study of the project's own (or a three-objective member): no paper column
+        lines += ["## Result" if not multi else "## The least-Psi member of the front", "",
+                  "The paper reports no result for these settings (docs/validation.md §2)."
+                  if not multi else "The paper has no multi-objective result to compare with.",
+                  "", "| quantity | this run |", "|---|---|"]
+        for key, label in _QUANTITIES:
+            lines.append(f"| {label}{' (c_p = c_c = 1)' if multi and key == 'best_psi' else ''}"
+                         f" | {fmt(summary.get(key))} |")
+        bench = summary.get("benchmark")
+        if bench:
+            h, w = bench["shape"]
+            lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} |")
+            lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | {fmt(bench['u_inf_ratio'], 3)} |")
+        lines.append(f"| X(L) / L of the reference configuration | "
+                     f"{fmt(summary.get('tip_x_ratio'))} |")
+        lines.append("")
     else:
-        lines += [f"Paper: Sect. {row['section']}"
+        lines += ["## Result against the paper", "",
+                  f"Paper: Sect. {row['section']}"
                   + ("" if row["exact_mesh"] else " (paper row for n_el_opt = 50)")
                   + ("; Psi derived from the paper's energies with eq. (12)"
-                     if row["psi_derived"] else "") + ".", ""]
-    lines += ["| quantity | this run | paper | difference | relative |", "|---|---|---|---|---|"]
-    for key, label in _QUANTITIES:
-        ours = summary.get(key)
-        paper = row.get(key) if row else None
-        d, r = _diff(ours, paper)
-        lines.append(f"| {label} | {fmt(ours)} | {fmt(paper, 3)} | {d} | {r} |")
-    bench = summary.get("benchmark")
-    if bench:
-        h, w = bench["shape"]
-        paper_b = PAPER_BENCHMARK.get((h, w), (None,))[0]
-        d, r = _diff(bench["psi"], paper_b)
-        lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} | {fmt(paper_b, 3)} | "
-                     f"{d} | {r} |")
-        lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | {fmt(bench['u_inf_ratio'], 3)} | "
-                     f"≈ 2 (\"nearly twice\") | | |")
-    lines.append(f"| X(L) / L of the reference configuration | {fmt(summary.get('tip_x_ratio'))}"
-                 f" | {PAPER_NOTES['tip_x_ratio'] if row and row['section'] == '4.2' else '-'}"
-                 " | | |")
-    lines.append("")
+                     if row["psi_derived"] else "") + " (docs/validation.md §2).", ""]
+        lines += ["| quantity | this run | paper | difference | relative |",
+                  "|---|---|---|---|---|"]
+        for key, label in _QUANTITIES:
+            ours = summary.get(key)
+            paper = row.get(key)
+            d, r = _diff(ours, paper)
+            lines.append(f"| {label} | {fmt(ours)} | {fmt(paper, 3)} | {d} | {r} |")
+        bench = summary.get("benchmark")
+        if bench:
+            h, w = bench["shape"]
+            paper_b = PAPER_BENCHMARK.get((h, w), (None,))[0]
+            d, r = _diff(bench["psi"], paper_b)
+            lines.append(f"| Psi of (H^({h}), W^({w})) | {fmt(bench['psi'])} | "
+                         f"{fmt(paper_b, 3)} | {d} | {r} |")
+            lines.append(f"| u_inf / u_inf(H^({h}), W^({w})) | "
+                         f"{fmt(bench['u_inf_ratio'], 3)} | ≈ 2 (\"nearly twice\") | | |")
+        lines.append(f"| X(L) / L of the reference configuration | "
+                     f"{fmt(summary.get('tip_x_ratio'))} | "
+                     f"{PAPER_NOTES['tip_x_ratio'] if row['section'] == '4.2' else '-'} | | |")
+        lines.append("")
     if notes:
         lines += ["Notes: " + "; ".join(notes) + ".", ""]
     lines += ["## Checks", ""]
@@ -222,8 +259,14 @@ def run_report(summary):
                      if row["section"] == "4.2" else
                      f"- paper's description of the shapes: {PAPER_NOTES['shape_4_5']}")
         lines.append(f"- this run: {summary.get('shape_description', '-')}")
-    lines += ["", "Files: `summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, "
-              "`log.csv`, `population.npz`, `config.yaml`, plots `*.png`.", ""]
+    elif summary.get("shape_description"):
+        lines.append(f"- shape: {summary['shape_description']}")
+    files = ("`summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, `log.csv`, "
+             "`population.npz`, `config.yaml`, plots `*.png`")
+    if multi:
+        files += (", `front.csv` / `front_designs.npz` (the population's front), "
+                  "`archive_front.csv` / `archive_designs.npz` (the archive)")
+    lines += ["", f"Files: {files}.", ""]
     return "\n".join(lines)
 
 
@@ -243,7 +286,8 @@ def family_report(study, members):
               f"- wall time {study['wall_s']:.1f} s in total; machine: {study['machine']}", ""]
     if study.get("quick"):
         lines += ["**quick mode** (`--quick`): not comparable with the paper.", ""]
-    lines += ["Each cell: this run / paper (relative difference). Paper: SPEC §6.", "",
+    lines += ["Each cell: this run / paper (relative difference). Paper: docs/validation.md §2.",
+              "",
               "| member | c_p | c_c | V_max | L_c / L | V / V_max | bar Pi_ext | bar Pi_int | "
               "bar Pi_c | Psi | evaluations | wall s |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -296,15 +340,21 @@ def pareto_report(study, fronts, weighted):
     if study.get("description"):
         lines += [study["description"].strip(), ""]
     lines += [UNITS_LINE, "",
-              "Objectives (SPEC §4): F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf), all "
+              "Objectives (docs/model.md §4): F = (-bar Pi_ext^inf, bar Pi_int^max, "
+              "-bar Pi_c^inf), all "
               f"minimised; hypervolume with reference point {study['reference_point']}.", "",
               f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
     if study.get("quick"):
         lines += ["**quick mode** (`--quick`).", ""]
-    lines += ["| algorithm | non-dominated | hypervolume | evaluations | least Psi (c_p = c_c = 1) "
-              "| wall s |", "|---|---|---|---|---|---|"]
+    lines += ["Population: the non-dominated feasible designs of the final population. Archive: "
+              "every non-dominated feasible design evaluated during the run (- : a run made "
+              "before the archive was kept).", "",
+              "| algorithm | population: designs | population: hypervolume | archive: designs | "
+              "archive: hypervolume | evaluations | least Psi (c_p = c_c = 1) | wall s |",
+              "|---|---|---|---|---|---|---|---|"]
     for label, f in fronts:
         lines.append(f"| {label} | {f['n_nondominated']} | {fmt(f['hypervolume'])} | "
+                     f"{fmt(f.get('archive_size'))} | {fmt(f.get('archive_hypervolume'))} | "
                      f"{f['n_evaluations']} | {fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
     lines.append("")
     hist = [(label, f.get("hv_history") or []) for label, f in fronts]
@@ -388,7 +438,7 @@ def check_report(summary):
     tol = summary["tolerance"]
     lines = [f"# {summary['study']}: the GA check of the paper's eq. (22)", "",
              "Psi(x) = (1 - cos(2x)/2)(x² + 1) on [-15, 15], minimum Psi(0) = 0.5 "
-             "(dimensionless; SPEC §5).", "",
+             "(dimensionless; docs/model.md §5).", "",
              f"Algorithm {summary['algorithm']['name']}, options "
              f"`{summary['algorithm']['options']}`, {summary['generations']} generations.", "",
              "| seed | best x | best cost | relative error | solved |", "|---|---|---|---|---|"]
@@ -412,12 +462,12 @@ def benchmark_report(name, rows, meta, quick=False):
     if quick:
         lines += ["**quick mode** (`--quick`): coarse mesh and steps.", ""]
     ref = meta["reference"]
-    lines += ["## Reference strip (H^(III), W^(III)) (SPEC §7)", "",
+    lines += ["## Reference strip (H^(III), W^(III)) (docs/validation.md §1)", "",
               "| quantity | this run | paper | relative |", "|---|---|---|---|"]
     for key, paper in (("Pi_ext", 297.267), ("Pi_int_max", 127.587), ("Pi_c", 229.950)):
         lines.append(f"| {key} [E·L0³] | {ref[key]:.3f} | {paper:.3f} | "
                      f"{100 * (ref[key] - paper) / paper:+.2f} % |")
-    lines += ["", "## Rows of the paper's Table 2 (SPEC §7)", "",
+    lines += ["", "## Rows of the paper's Table 2 (docs/validation.md §1)", "",
               "| shape | Psi | paper | bar Pi_ext | paper | bar Pi_int | paper | bar Pi_c | "
               "paper |", "|---|---|---|---|---|---|---|---|---|"]
     for (h, w), (psi, e, i, c) in PAPER_BENCHMARK.items():

@@ -1,6 +1,6 @@
 """Run a resolved study config into an output folder: ``run_study(config, out_dir, ...)``.
 
-Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file says so):
+Kinds and what they write (all numbers in L0 / E units, docs/model.md §1; every file says so):
 
 ``optimize``
     one run in ``out_dir``:
@@ -22,7 +22,7 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
       re-peeled with 2 n_el_h and du_max / 2) and ``refined_check`` (``delta``, ``limit`` =
       :data:`REFINED_CHECK_LIMIT`, ``passed``; a failed check is also printed); written
       last: its presence with ``"status": "finished"`` marks a finished run
-    - ``report.md``        the result next to the paper's (SPEC §6)
+    - ``report.md``        the result next to the paper's (docs/validation.md §2)
     - ``checkpoint.pkl``   every generation; kept at the end (not a result, ignored by git),
       so that ``resume=True`` with a larger ``generations`` extends the run exactly
 ``family``
@@ -45,7 +45,7 @@ Kinds and what they write (all numbers in L0 / E units, SPEC §1; every file say
 (cumulative), ``best_cost`` (least Psi found so far), ``median_cost`` (median Psi of the
 population's feasible designs), ``feasible_share`` (share of this generation's evaluations with
 CV = 0: geometry within bounds and the peel detached), ``repair_fallbacks`` (PaperGA: retry
-budgets exhausted, SPEC §5; GA / DE / PSO: last resorts of the DesignRepair, curvature shrink or
+budgets exhausted, docs/model.md §5; GA / DE / PSO: last resorts of the DesignRepair, curvature shrink or
 volume move; CMA-ES: the same for the problem's repair), ``repaired`` (designs a repair
 changed), ``defects`` (peels of this generation that raised an exception other than the
 model's :class:`~peelshape.errors.GeometryError`: program defects, not failed designs; a
@@ -98,7 +98,7 @@ __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "LOG_COLUMNS",
            "LOG_COLUMNS_MO", "HV_REFERENCE", "run_study", "machine_description",
            "read_summary", "is_finished"]
 
-#: Units of every output (SPEC §1).
+#: Units of every output (docs/model.md §1).
 UNITS = {"length": "L0 = 1 nm", "area": "L0^2", "volume": "L0^3", "curvature": "1/L0",
          "energy": "E*L0^3", "force": "E*L0^2", "E": "2 GPa",
          "normalised energies, Psi, V/V_max, weights": "dimensionless",
@@ -120,7 +120,7 @@ EVAL_COLUMNS = ("evaluation", "generation", "cost", "feasible", "status")
 #: run's re-peel for the mesh to count as converged (``summary["refined_check"]``).
 REFINED_CHECK_LIMIT = 0.005
 
-#: Hypervolume reference point in the F space of SPEC §4.
+#: Hypervolume reference point in the F space of docs/model.md §4.
 HV_REFERENCE = (0.0, 3.0, 0.0)
 
 _LOG_UNITS = ("# units: costs (Psi) and hypervolume dimensionless (energies normalised by the "
@@ -397,12 +397,90 @@ def _front(pop):
     return nd[np.sort(first)]
 
 
+def _empty_archive(n_var):
+    return {"F": np.zeros((0, 3)), "X_eval": np.zeros((0, n_var)), "u_inf": np.zeros(0),
+            "evaluation": np.zeros(0, dtype=int)}
+
+
+def _dominated_by(A, B):
+    """Which rows of A (k, m) some row of B (j, m) dominates (no worse everywhere, better
+    somewhere; minimisation)."""
+    if len(A) == 0 or len(B) == 0:
+        return np.zeros(len(A), dtype=bool)
+    le = np.all(B[None, :, :] <= A[:, None, :], axis=2)
+    lt = np.any(B[None, :, :] < A[:, None, :], axis=2)
+    return np.any(le & lt, axis=1)
+
+
+def update_archive(archive, F, X_eval, u_inf, evaluation):
+    """The archive of every non-dominated feasible design evaluated, updated with one batch.
+
+    Unbounded (no truncation): a point leaves only when a new one dominates it. A new point
+    whose F equals an archived one (or an earlier one of the batch) is not added. The order is
+    deterministic (survivors in their order, then the new points in batch order), so a resumed
+    run rebuilds the same archive bit for bit.
+
+    Parameters
+    ----------
+    archive : dict
+        ``F`` (k, 3), ``X_eval`` (k, n_var), ``u_inf`` (k,), ``evaluation`` (k,) (1-based
+        evaluation count of each point).
+    F, X_eval, u_inf, evaluation : arrays of the batch's feasible designs (j, 3), (j, n_var),
+        (j,), (j,).
+
+    Returns
+    -------
+    dict
+        The new archive (the arrays are new objects).
+    """
+    F = np.asarray(F, dtype=float).reshape(-1, 3)
+    if len(F) == 0:
+        return archive
+    A = archive["F"]
+    keep_new = ~_dominated_by(F, A) & ~_dominated_by(F, F)
+    for j in np.flatnonzero(keep_new):  # exact duplicates of archived or earlier points
+        if (len(A) and np.any(np.all(A == F[j], axis=1))) or \
+                np.any(np.all(F[:j][keep_new[:j]] == F[j], axis=1)):
+            keep_new[j] = False
+    survivors = ~_dominated_by(A, F[keep_new])
+    return {"F": np.vstack([A[survivors], F[keep_new]]),
+            "X_eval": np.vstack([archive["X_eval"][survivors],
+                                 np.asarray(X_eval, dtype=float)[keep_new]]),
+            "u_inf": np.concatenate([archive["u_inf"][survivors],
+                                     np.asarray(u_inf, dtype=float)[keep_new]]),
+            "evaluation": np.concatenate([archive["evaluation"][survivors],
+                                          np.asarray(evaluation, dtype=int)[keep_new]])}
+
+
+def _archive_generation(algorithm, state):
+    """Add this generation's feasible evaluated designs (``algorithm.off``) to the archive."""
+    off = algorithm.off
+    n_var = algorithm.problem.n_var
+    archive = state.get("archive")
+    if archive is None:
+        archive = state["archive"] = _empty_archive(n_var)
+        # an old checkpoint without an archive: the archive starts here
+        state["archive_from_generation"] = len(state["rows"])
+    if off is None or not len(off):
+        return
+    ok = np.flatnonzero(_feasible(off))
+    if not len(ok):
+        return
+    n_eval = int(algorithm.evaluator.n_eval)
+    first = n_eval - len(off) + 1
+    u_inf = _individuals(off, "u_inf")
+    state["archive"] = update_archive(
+        archive, np.asarray(off.get("F"), dtype=float)[ok], _evaluated_X(off)[ok],
+        (np.zeros(len(off)) if u_inf is None else np.asarray(u_inf, dtype=float))[ok],
+        first + ok)
+
+
 def _generation_row(spec, algorithm, state, generation, elapsed):
     pop, off = algorithm.pop, algorithm.off
     n_eval = int(algorithm.evaluator.n_eval)
     feas_off = _feasible(off) if off is not None and len(off) else np.zeros(0, dtype=bool)
     # feasible = the geometry holds and the peel detached (CV = 0), PaperGA's discarded
-    # mutants included (their cost was replaced after evaluation, SPEC §5 step 8)
+    # mutants included (their cost was replaced after evaluation, docs/model.md §5 step 8)
     cv_ok = (np.asarray(off.get("CV"), dtype=float).reshape(-1) <= 0
              if off is not None and len(off) else np.zeros(0, dtype=bool))
     fallbacks, repaired = _repair_counts(algorithm, state, off)
@@ -584,6 +662,9 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
         algorithm.setup(problem, termination=spec.termination(), seed=int(spec.seed))
         state = {"algorithm": algorithm, "rows": [], "n_eval_rows": 0, "best": None,
                  "elapsed": 0.0, "segments": 0, "provenance": provenance()}
+        if spec.multi:
+            state["archive"] = _empty_archive(problem.n_var)
+            state["archive_from_generation"] = 0
         write_text_atomic(out / "config.yaml", dump_config(spec.config, source=spec.source,
                                                            quick=spec.quick))
     # the log files always restart from the checkpoint's rows (a kill may have left one more)
@@ -593,10 +674,15 @@ def _run_optimisation(spec, out, runner, resume, progress, allow_provenance_chan
     state["segments"] += 1
     elapsed0 = state["elapsed"]
     n_total_gen = spec.generations
-    seg = {"t0": t_start, "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
+    # rates and ETAs from here: the problem is built (the reference strip peeled, so the numba
+    # kernels are compiled or loaded), which a first run spends ~40 s on
+    seg = {"t0": time.perf_counter(),
+           "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
            "gen0": state["rows"][-1]["generation"] if state["rows"] else -1}
     while algorithm.has_next():
         algorithm.next()
+        if spec.multi:
+            _archive_generation(algorithm, state)
         generation = len(state["rows"])
         elapsed = elapsed0 + time.perf_counter() - t_start
         row = _generation_row(spec, algorithm, state, generation, elapsed)
@@ -677,8 +763,9 @@ def _curve_arrays(prefix, result):
 def _parameters(spec, problem):
     p = spec.problem
     L = p["length"]
-    return {"c_p": float(p["c_p"]) if not spec.multi else 1.0,
-            "c_c": float(p["c_c"]) if not spec.multi else 1.0,
+    return {"objectives": "three" if spec.multi else "weighted",
+            "c_p": float(p["c_p"]) if not spec.multi else None,
+            "c_c": float(p["c_c"]) if not spec.multi else None,
             "V_max": float(p["V_max"]),
             "contact_length": float(problem.contact_length),
             "n_el_opt": int(p["n_el_opt"]), "n_el_h": int(problem.n_el_h),
@@ -726,6 +813,31 @@ def _write_front(out, spec, algorithm):
     return rows, idx, best
 
 
+def _write_archive(out, algorithm, state):
+    """archive_front.csv / archive_designs.npz: every non-dominated feasible design evaluated
+    (:func:`update_archive`); returns (size, hypervolume)."""
+    archive = state.get("archive") or _empty_archive(algorithm.problem.n_var)
+    space = algorithm.problem.design_space
+    F, Xe = archive["F"], archive["X_eval"]
+    rows = []
+    for k in range(len(F)):
+        e, it, c = -F[k, 0], F[k, 1], -F[k, 2]
+        rows.append({"index": k, "evaluation": int(archive["evaluation"][k]),
+                     "F_1": float(F[k, 0]), "F_2": float(F[k, 1]), "F_3": float(F[k, 2]),
+                     "ext_norm": float(e), "int_norm": float(it), "c_norm": float(c),
+                     "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
+                     "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
+                     "u_inf": float(archive["u_inf"][k])})
+    cols = ("index", "evaluation", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm",
+            "psi_11", "volume_ratio", "u_inf")
+    write_csv(out / "archive_front.csv", _FRONT_UNITS + "; evaluation: 1-based count", cols,
+              rows)
+    np.savez_compressed(out / "archive_designs.npz", X_eval=Xe, F=F,
+                        evaluation=archive["evaluation"],
+                        units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
+    return len(F), hypervolume(F)
+
+
 def _refined_check(spec, summary, progress):
     """``summary["refined_check"]`` from ``summary["refined"]``; a failure is printed."""
     ref = summary["refined"]
@@ -752,8 +864,11 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
             raise RunError(f"[{spec.label}] no feasible design in the final population")
         best = _record_of(algorithm.pop, int(idx[k]))
         best_psi_run = rows[k]["psi_11"]
+        n_arch, hv_arch = _write_archive(out, algorithm, state)
         extra = {"n_nondominated": len(rows),
                  "hypervolume": hypervolume([[r["F_1"], r["F_2"], r["F_3"]] for r in rows]),
+                 "archive_size": n_arch, "archive_hypervolume": hv_arch,
+                 "archive_from_generation": state.get("archive_from_generation", 0),
                  "hv_reference": list(HV_REFERENCE)}
         c_p = c_c = 1.0
     else:
@@ -857,7 +972,7 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
     if row:
         summary["paper"] = {k: row[k] for k in ("section", "volume_ratio", "ext_norm",
                                                 "int_norm", "c_norm", "best_psi", "psi_derived")}
-        summary["paper"]["source"] = "SPEC §6 (Mergel, Sauer & Saxena 2014, Sect. 4)"
+        summary["paper"]["source"] = "Mergel, Sauer & Saxena 2014, Sect. 4 (docs/validation.md §2)"
     write_text_atomic(out / "report.md", report.run_report(summary))
     _write_json(out / "summary.json", summary)
     return summary
@@ -939,7 +1054,7 @@ def _weighted_optima(folder):
 
 
 def place_against_fronts(weighted, fronts):
-    """Distance and dominance of weighted optima against fronts (SPEC §4 F space).
+    """Distance and dominance of weighted optima against fronts (docs/model.md §4 F space).
 
     Parameters
     ----------
@@ -1029,6 +1144,8 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick, allow=False):
              "machine": machine_description(), "provenance": provenance(), "units": UNITS,
              "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
                                 "hypervolume": s["hypervolume"],
+                                "archive_size": s.get("archive_size"),
+                                "archive_hypervolume": s.get("archive_hypervolume"),
                                 "n_evaluations": s["n_evaluations"], "wall_s": s["wall_s"],
                                 "best_psi": s["best_psi"],
                                 "hv_history": _hv_history(out / label)} for label, s in runs},
@@ -1137,7 +1254,8 @@ def _run_check(cfg, out, progress, source, quick):
                "algorithm": {"name": alg_cfg["name"], "options": alg_cfg["options"]},
                "solved_share": share,
                "paper": {"solved_share": report.PAPER_NOTES["check_share"],
-                         "source": "SPEC §5 (paper Sect. 3, eq. 22)"},
+                         "source": "Mergel, Sauer & Saxena 2014, Sect. 3, eq. (22) "
+                                   "(docs/validation.md §3)"},
                "seeds": seeds, "wall_s": round(time.perf_counter() - t0, 3),
                "machine": machine_description(), "provenance": provenance(),
                "units": {"x, cost, rel_error": "dimensionless",
