@@ -14,10 +14,12 @@ from peelshape.geometry import (
     benchmark_profile,
     benchmark_shape,
     design_nodes,
+    interval_weights,
     move_to_volume,
     second_differences,
     tolerance,
     volume,
+    volume_gradient,
 )
 
 # SPEC §3 table: rows width family I..V, columns height family I..V
@@ -284,3 +286,76 @@ def test_benchmark_c_H_needs_the_20_element_mesh():
     # SPEC §8: only the 20-element design mesh gives the table to four decimals
     c_fine = benchmark_shape("I", "I", n_el_design=200)[3]
     assert abs(c_fine - 23.3402) > 1e-3
+
+
+# ---- gradients of the geometric constraints -----------------------------------------------
+
+
+def _central(f, X, v, h):
+    return (f(X + h * v) - f(X - h * v)) / (2.0 * h)
+
+
+def test_volume_gradient_against_central_differences():
+    """Bilinear volume: central differences are exact up to rounding at any step."""
+    rng = np.random.default_rng(4)
+    space = DesignSpace()
+    for _ in range(5):
+        X = rng.uniform(space.xl, space.xu)
+        g = space.volume_gradient(X)
+        for h in (1e-1, 1e-3):
+            v = rng.normal(size=X.size)
+            fd = _central(space.volume, X, v, h)
+            assert fd == pytest.approx(g @ v, rel=1e-10)
+    # broadcasting over a batch, and the module function agrees with the method
+    Xb = rng.uniform(space.xl, space.xu, size=(3, space.n_var))
+    H, W = space.split(Xb)
+    np.testing.assert_allclose(space.volume_gradient(Xb),
+                               np.concatenate(volume_gradient(H, W, space.length), axis=-1))
+
+
+def test_curvature_pairs_hold_the_same_feasible_set():
+    """The pair form: the larger of each pair is the existing |second difference| entry,
+    which keeps its layout."""
+    rng = np.random.default_rng(8)
+    space = DesignSpace(n_el_opt=20)
+    m = space.n_nodes - 2
+    X = rng.uniform(space.xl, space.xu, size=(4, space.n_var))
+    G = space.constraint_values(X)
+    P = space.constraint_values_pairs(X)
+    assert P.shape == (4, space.n_constr_pairs) == (4, 1 + 4 * m)
+    np.testing.assert_array_equal(P[:, 0], G[:, 0])
+    for c in range(2):
+        plus = P[:, 1 + 2 * c * m: 1 + (2 * c + 1) * m]
+        minus = P[:, 1 + (2 * c + 1) * m: 1 + (2 * c + 2) * m]
+        np.testing.assert_allclose(np.maximum(plus, minus), G[:, 1 + c * m: 1 + (c + 1) * m],
+                                   rtol=0, atol=1e-15)
+    assert np.array_equal(np.all(P <= 0, axis=-1), np.all(G <= 0, axis=-1))
+
+
+def test_constraint_jacobian_pairs_against_central_differences():
+    rng = np.random.default_rng(9)
+    space = DesignSpace(n_el_opt=20)
+    J0 = space.genome.curvature_pair_jacobian()
+    for _ in range(4):
+        X = rng.uniform(space.xl, space.xu)
+        J = space.constraint_jacobian_pairs(X)
+        assert J.shape == (space.n_constr_pairs, space.n_var)
+        np.testing.assert_array_equal(J[1:], J0)          # linear: constant rows
+        for _ in range(3):
+            v = rng.normal(size=X.size)
+            fd = _central(space.constraint_values_pairs, X, v, 1e-3)
+            np.testing.assert_allclose(fd, J @ v, rtol=1e-8, atol=1e-9 * np.abs(J @ v).max())
+    Jb = space.constraint_jacobian_pairs(rng.uniform(space.xl, space.xu, (2, 3, space.n_var)))
+    assert Jb.shape == (2, 3, space.n_constr_pairs, space.n_var)
+
+
+def test_interval_weights_integrate_linear_interpolants_exactly():
+    rng = np.random.default_rng(12)
+    L, n = 200.0, 11
+    S = design_nodes(n - 1, L)
+    F = rng.uniform(1.0, 2.0, n)
+    for a, b in ((0.0, L), (100.0, L), (37.3, 151.9), (40.0, 40.0)):
+        fine = np.linspace(a, b, 200001)
+        trapezoid = getattr(np, "trapezoid", None) or np.trapz     # numpy < 2
+        ref = trapezoid(np.interp(fine, S, F), fine) if b > a else 0.0
+        assert interval_weights(n, L, a, b) @ F == pytest.approx(ref, rel=1e-9, abs=1e-12)

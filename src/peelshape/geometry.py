@@ -37,6 +37,8 @@ __all__ = [
     "tolerance",
     "design_nodes",
     "volume",
+    "volume_gradient",
+    "interval_weights",
     "second_differences",
     "CurveSpec",
     "ProductVolume",
@@ -123,6 +125,69 @@ def volume(H, W, length):
     return L_e / 6.0 * np.sum(2 * Ha * Wa + Ha * Wb + Hb * Wa + 2 * Hb * Wb, axis=-1)
 
 
+def volume_gradient(H, W, length):
+    """Gradient of :func:`volume` with respect to the nodal values (exact).
+
+    On element ``(a, b)``: ``dV/dH_a = L_e/6 (2 W_a + W_b)``, ``dV/dH_b = L_e/6 (W_a + 2 W_b)``,
+    and the same with H and W exchanged.
+
+    Parameters
+    ----------
+    H, W : array_like, shape (..., n)
+        Nodal heights and widths (broadcast against each other), ``n >= 2``.
+    length : float
+        Strip length ``L``.
+
+    Returns
+    -------
+    dV_dH, dV_dW : ndarray, shape (..., n)
+    """
+    H, W = np.broadcast_arrays(np.asarray(H, dtype=float), np.asarray(W, dtype=float))
+    n = H.shape[-1]
+    if n < 2:
+        raise ValueError(f"volume needs at least 2 nodes per curve, got {n}")
+    c = float(length) / (n - 1) / 6.0
+
+    def grad(G):                    # dV/dF for the other curve G
+        out = np.zeros(G.shape)
+        out[..., :-1] += c * (2.0 * G[..., :-1] + G[..., 1:])
+        out[..., 1:] += c * (G[..., :-1] + 2.0 * G[..., 1:])
+        return out
+
+    return grad(W), grad(H)
+
+
+def interval_weights(n, length, start, end):
+    """Weights of the exact integral of a linear interpolant over ``[start, end]``.
+
+    ``int_start^end F dS = w @ F`` for nodal values ``F`` (n,) on the equal-element mesh of
+    ``[0, length]`` (e.g. the adhesive width ``A_c`` for ``[L - L_c, L]``).
+
+    Parameters
+    ----------
+    n : int
+        Nodes (>= 2).
+    length : float
+        Curve length.
+    start, end : float
+        ``0 <= start <= end <= length``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``w_i = int_start^end N_i dS`` of the hat functions ``N_i``.
+    """
+    S = design_nodes(n - 1, length)
+    h = S[1] - S[0]
+    lo = np.clip(start, S[:-1], S[1:]) - S[:-1]     # overlap of each element, local coords
+    hi = np.clip(end, S[:-1], S[1:]) - S[:-1]
+    right = (hi**2 - lo**2) / (2.0 * h)             # int N_{j+1} over the overlap
+    w = np.zeros(n)
+    w[1:] += right
+    w[:-1] += (hi - lo) - right
+    return w
+
+
 def second_differences(F, length):
     """Discrete curvature measure ``|F_{i+1} - 2 F_i + F_{i-1}| / L_opt²`` (SPEC §4).
 
@@ -205,6 +270,12 @@ class ProductVolume:
     def __call__(self, C):
         """Volume of curves ``C``, shape (..., 2, n) -> shape (...)."""
         return volume(C[..., 0, :], C[..., 1, :], self.length)
+
+    def gradient(self, C):
+        """``dV/dC``, shape (..., 2, n) -> (..., 2, n) (:func:`volume_gradient`)."""
+        C = np.asarray(C, dtype=float)
+        dH, dW = volume_gradient(C[..., 0, :], C[..., 1, :], self.length)
+        return np.stack([dH, dW], axis=-2)
 
 
 @dataclass(frozen=True)
@@ -414,6 +485,102 @@ class GenomeSpace:
         """Box, curvature and volume within the tolerance, shape (..., k n) -> bool (...)."""
         return self.curves_feasible(self.to_curves(X))
 
+    # ---- differentiable form: curvature as pairs of linear constraints ------------------
+
+    @property
+    def n_constr_pairs(self):
+        """Length of :meth:`constraint_values_pairs`: volume (0 or 1) + ``2 (n - 2)`` per
+        curved curve."""
+        n_curved = sum(c.curv_max is not None for c in self.curves)
+        return int(self.has_volume) + 2 * n_curved * self.n_curv_constr
+
+    def curvature_pair_jacobian(self):
+        """Constant Jacobian of the curvature pairs of :meth:`constraint_values_pairs`.
+
+        Returns
+        -------
+        ndarray, shape (2 n_curved (n - 2), k n)
+            Per curved curve, the rows ``+D / (L_opt^2 b)`` then ``-D / (L_opt^2 b)`` with
+            ``D`` the (n - 2, n) second-difference matrix, in that curve's columns.
+        """
+        m = self.n_curv_constr
+        D = np.zeros((m, self.n_nodes))
+        if m:
+            i = np.arange(m)
+            D[i, i], D[i, i + 1], D[i, i + 2] = 1.0, -2.0, 1.0
+        rows = []
+        for j, spec in enumerate(self.curves):
+            if spec.curv_max is None:
+                continue
+            J = np.zeros((2, m, self.n_var))
+            block = D / (self.spacing**2 * spec.curv_max)
+            J[0, :, j * self.n_nodes:(j + 1) * self.n_nodes] = block
+            J[1, :, j * self.n_nodes:(j + 1) * self.n_nodes] = -block
+            rows.append(J.reshape(2 * m, self.n_var))
+        if not rows:
+            return np.zeros((0, self.n_var))
+        return np.concatenate(rows, axis=0)
+
+    def constraint_values_pairs(self, X):
+        """Inequality constraints ``G <= 0`` with the curvature as linear pairs.
+
+        ``|d_i| <= b`` with ``d_i = (F_{i+1} - 2 F_i + F_{i-1}) / L_opt^2`` is not
+        differentiable at ``d_i = 0``; here it is the two linear constraints
+        ``(+d_i - b - tol(b)) / b <= 0`` and ``(-d_i - b - tol(b)) / b <= 0``, whose maximum is
+        the entry of :meth:`constraint_values` (same feasible set, same tolerance).
+
+        Layout: ``[volume (1, if any), then per curved curve: + pairs (n - 2), - pairs
+        (n - 2)]``.
+
+        Parameters
+        ----------
+        X : array_like, shape (..., k n)
+
+        Returns
+        -------
+        ndarray, shape (..., n_constr_pairs)
+        """
+        C = self.to_curves(X)
+        parts = []
+        if self.has_volume:
+            parts.append(self._volume_g(C)[..., None])
+        for j, spec in enumerate(self.curves):
+            if spec.curv_max is None:
+                continue
+            F = C[..., j, :]
+            d = (F[..., 2:] - 2.0 * F[..., 1:-1] + F[..., :-2]) / self.spacing**2
+            b = spec.curv_max
+            parts.extend([(d - b - tolerance(b)) / b, (-d - b - tolerance(b)) / b])
+        if not parts:
+            return np.zeros(C.shape[:-2] + (0,))
+        return np.concatenate(parts, axis=-1)
+
+    def constraint_jacobian_pairs(self, X):
+        """Jacobian of :meth:`constraint_values_pairs` (exact).
+
+        The volume row is ``dV/dX / V_max`` (the volume function must have a ``gradient``
+        method, as :class:`ProductVolume`); the curvature rows are
+        :meth:`curvature_pair_jacobian`.
+
+        Parameters
+        ----------
+        X : array_like, shape (..., k n)
+
+        Returns
+        -------
+        ndarray, shape (..., n_constr_pairs, k n)
+        """
+        C = self.to_curves(X)
+        batch = C.shape[:-2]
+        curv = np.broadcast_to(self.curvature_pair_jacobian(),
+                               batch + (self.n_constr_pairs - int(self.has_volume), self.n_var))
+        if not self.has_volume:
+            return np.array(curv)
+        if not hasattr(self.volume_fn, "gradient"):
+            raise ValueError("the volume function has no gradient method")
+        dV = self.to_genome(self.volume_fn.gradient(C)) / self.volume_max
+        return np.concatenate([dV[..., None, :], curv], axis=-2)
+
 
 # ---------------------------------------------------------------------------------------------
 # the strip's design space (SPEC §4, paper Table 11)
@@ -587,6 +754,32 @@ class DesignSpace:
     def is_feasible(self, X):
         """Box, curvature and volume within :data:`CONSTRAINT_RTOL`, (..., 2n) -> bool (...)."""
         return self.genome.is_feasible(X)
+
+    # ---- gradients -------------------------------------------------------------------------
+
+    def volume_gradient(self, X):
+        """``dV/dX`` of genomes ``X`` (..., 2n) -> (..., 2n), exact (:func:`volume_gradient`)."""
+        H, W = self.split(X)
+        return self.join(*volume_gradient(H, W, self.length))
+
+    @property
+    def n_constr_pairs(self):
+        """Number of constraints of the pair form, ``1 + 4 (n - 2)``."""
+        return self.genome.n_constr_pairs
+
+    def constraint_values_pairs(self, X):
+        """``G <= 0`` with the curvature as linear pairs, shape (..., 1 + 4 (n - 2)).
+
+        Layout ``[volume (1), H curvature + (n - 2), H curvature - (n - 2),
+        W curvature + (n - 2), W curvature - (n - 2)]``; see
+        :meth:`GenomeSpace.constraint_values_pairs`.
+        """
+        return self.genome.constraint_values_pairs(X)
+
+    def constraint_jacobian_pairs(self, X):
+        """Jacobian of :meth:`constraint_values_pairs`, shape (..., 1 + 4 (n - 2), 2n) (exact;
+        the curvature rows are constant)."""
+        return self.genome.constraint_jacobian_pairs(X)
 
 
 # ---------------------------------------------------------------------------------------------
