@@ -192,6 +192,20 @@ def line_potential(y, c, s, H, W, c9, c3, law):
     return _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W)
 
 
+@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+def cutoff_window(d, cut0, cut1):
+    """The fade ``chi(d)`` of the adhesion inside its window ``cut0 < d < cut1`` and its first
+    two derivatives (the quintic smoothstep of physics.adhesion.cutoff_factor; ``d = y - H/2``).
+    """
+    w = cut1 - cut0
+    tt = (d - cut0) / w
+    t2 = tt * tt
+    chi = 1.0 - t2 * tt * (10.0 - 15.0 * tt + 6.0 * t2)
+    dchi = -30.0 * t2 * (1.0 - tt) ** 2 / w
+    ddchi = -60.0 * tt * (1.0 - tt) * (1.0 - 2.0 * tt) / (w * w)
+    return chi, dchi, ddchi
+
+
 # sin and cos in a loop the compiler vectorises (libm's are calls): Cody-Waite reduction by
 # pi/2 and the minimax kernels of fdlibm (k_sin.c, k_cos.c); within 1 ulp of libm (measured
 # over |t| <= 50: 85-90 % bit-equal, the rest 1 ulp apart).
@@ -523,12 +537,7 @@ def assemble(q, model, law, with_tangent, R, ab, work):
                 ptt = buf[_PTT, j]
         d = y - 0.5 * H
         if d > cut0:
-            w = cut1 - cut0
-            tt = (d - cut0) / w
-            t2 = tt * tt
-            chi = 1.0 - t2 * tt * (10.0 - 15.0 * tt + 6.0 * t2)
-            dchi = -30.0 * t2 * (1.0 - tt) ** 2 / w
-            ddchi = -60.0 * tt * (1.0 - tt) * (1.0 - 2.0 * tt) / (w * w)
+            chi, dchi, ddchi = cutoff_window(d, cut0, cut1)
             pyy = chi * pyy + 2.0 * dchi * py + ddchi * phi
             pyt = chi * pyt + dchi * pt
             py = chi * py + dchi * phi
