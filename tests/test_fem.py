@@ -136,3 +136,23 @@ def test_cantilever_end_moment_converges_at_rate_two():
     rate = -np.polyfit(np.log(L / n) * -1, np.log(err), 1)[0]
     assert rate == pytest.approx(2.0, abs=0.05)
     assert err[-1] < 0.05  # tip of a half circle of radius 63.7, 80 elements
+
+
+def test_reference_axis_derivative_against_central_differences():
+    from peelshape.fem.model import reference_axis, reference_axis_derivative
+
+    rng = np.random.default_rng(22)
+    S = np.linspace(0.0, 200.0, 21)
+    H = 25.0 + 8.0 * np.sin(S / 30.0)
+    r_eq = vdw.equilibrium_gap(0.4)
+    dY, dX, dX_ddY = reference_axis_derivative(S, H, r_eq)
+    X, Y, _ = reference_axis(S, H, r_eq)
+    np.testing.assert_allclose(dY, np.diff(Y), rtol=1e-14)
+    np.testing.assert_allclose(dX, np.diff(X), rtol=1e-14)
+    v, h = rng.normal(size=S.size), 1e-5
+    Xp, Yp, _ = reference_axis(S, H + h * v, r_eq)
+    Xm, Ym, _ = reference_axis(S, H - h * v, r_eq)
+    np.testing.assert_allclose((Yp - Ym) / (2 * h), 0.5 * v, rtol=1e-8)
+    d_dY = 0.5 * np.diff(v)
+    np.testing.assert_allclose(np.diff(Xp - Xm) / (2 * h), dX_ddY * d_dY, rtol=1e-6,
+                               atol=1e-12)

@@ -189,3 +189,14 @@ def test_point_force_tangents_with_cutoff(law):
                                atol=1e-9 * np.abs(f).max())
     np.testing.assert_allclose(k[:, :, 0], (up[1] - dn[1]) / (2 * h), rtol=1e-5,
                                atol=1e-9 * np.abs(k).max())
+
+
+def test_section_stiffness_derivatives_against_central_differences():
+    rng = np.random.default_rng(21)
+    H, W = rng.uniform(8, 40, 6), rng.uniform(5, 300, 6)
+    d_H, d_W = beam.section_stiffness_derivatives(H, W, 1.3, 0.25, 0.8)
+    h = 1e-4
+    for d, dH, dW in ((d_H, h, 0.0), (d_W, 0.0, h)):
+        fd = (beam.section_stiffness(H + dH, W + dW, 1.3, 0.25, 0.8)
+              - beam.section_stiffness(H - dH, W - dW, 1.3, 0.25, 0.8)) / (2 * h)
+        np.testing.assert_allclose(d, fd, rtol=1e-9)

@@ -108,6 +108,34 @@ def reference_axis(S, H, r_eq, sections="vertical"):
     return X, Y, theta
 
 
+def reference_axis_derivative(S, H, r_eq):
+    """Derivatives of the vertical-section axis of :func:`reference_axis` with respect to the
+    nodal heights.
+
+    ``Y_i = r_eq + H_i / 2`` gives ``dY_i/dH_i = 1/2``; ``dX_e = sqrt(dS_e^2 - dY_e^2)`` on
+    element ``e`` gives ``d(dX_e)/d(dY_e) = -dY_e / dX_e``.
+
+    Parameters
+    ----------
+    S, H : ndarray, shape (n_nodes,)
+        Nodal arc lengths and heights.
+    r_eq : float
+        Equilibrium gap (the axis is shifted by it; no derivative depends on it).
+
+    Returns
+    -------
+    dY : ndarray, shape (n_el,)
+        ``dY_e = (H_{e+1} - H_e) / 2``.
+    dX : ndarray, shape (n_el,)
+        ``dX_e``.
+    dX_ddY : ndarray, shape (n_el,)
+        ``d(dX_e)/d(dY_e)``.
+    """
+    X, Y, _ = reference_axis(S, H, r_eq, "vertical")
+    dY, dX = np.diff(Y), np.diff(X)
+    return dY, dX, -dY / dX
+
+
 def adhesion_points(S, H_of, W_of, contact_start, n_gauss):
     """Gauss points on ``[contact_start, S[-1]]``, clipped where it splits an element."""
     xg, wg = np.polynomial.legendre.leggauss(n_gauss)
@@ -164,6 +192,9 @@ class StripModel:
         self.ndof = 3 * self.n_nodes
         self.length = np.diff(S)
         self.r_eq = vdw.equilibrium_gap(r0)
+        self.E, self.nu, self.shear_factor = E, nu, shear_factor
+        self.reference_sections = reference_sections
+        self.contact_start = contact_start
         self.hamaker, self.r0 = hamaker, r0
         self.section_law, self.contact_forces = section_law, contact_forces
         self.cutoff = (np.inf, np.inf) if cutoff is None else (0.5 * cutoff, float(cutoff))

@@ -38,6 +38,26 @@ def section_stiffness(H, W, E=1.0, nu=0.2, shear_factor=5.0 / 6.0):
     return np.stack([E * A, G * shear_factor * A, E * H**3 * W / 12.0], axis=-1)
 
 
+def section_stiffness_derivatives(H, W, E=1.0, nu=0.2, shear_factor=5.0 / 6.0):
+    """Derivatives of :func:`section_stiffness` with respect to the section's H and W.
+
+    Parameters
+    ----------
+    H, W : ndarray, shape (n_el,)
+        Height and width at the integration points.
+
+    Returns
+    -------
+    d_H, d_W : ndarray, shape (n_el, 3)
+        ``d(E A, G A_s, E I)/dH = (E W, G k W, E H^2 W / 4)`` and
+        ``d(E A, G A_s, E I)/dW = (E H, G k H, E H^3 / 12)``.
+    """
+    G = E / (2.0 * (1.0 + nu))
+    d_H = np.stack([E * W, G * shear_factor * W, E * H**2 * W / 4.0], axis=-1)
+    d_W = np.stack([E * H, G * shear_factor * H, E * H**3 / 12.0], axis=-1)
+    return d_H, d_W
+
+
 def strains(qe, length):
     """Midpoint strains ``(eps, gam, kappa)`` of elements.
 
