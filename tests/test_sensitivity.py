@@ -338,3 +338,58 @@ def test_design_jacobian_rejects_a_foreign_model():
     with pytest.raises(ValueError, match="belong together"):
         sen.energy_design_gradient(other.q_ref, fast.model_arrays(other),
                                    fast.law_parameters(other), jac)
+
+
+def _equilibrium(model, q, tol=1e-9, max_it=30):
+    """Newton at the fixed dofs of the peel (x_0 held, y_0 prescribed) from ``q``, down to
+    the rounding floor of the residual (~2e-10 here)."""
+    arrays, lawp = fast.model_arrays(model), fast.law_parameters(model)
+    work = fast.workspace(arrays)
+    R = np.empty(model.ndof)
+    ab = np.empty((model.ndof, fast.NROWS))
+    ipiv = np.empty(model.ndof, np.int64)
+    fixed = np.array([0, sen.PRESCRIBED], np.int64)
+    q = q.copy()
+    for _ in range(max_it):
+        fast.assemble(q, arrays, lawp, True, R, ab, work)
+        R[fixed] = 0.0
+        if np.max(np.abs(R)) < tol:
+            return q
+        fast.apply_dirichlet(ab, fixed)
+        assert fast.lu_factor(ab, ipiv)
+        fast.lu_subst(ab, R, ipiv)
+        q -= R
+    raise AssertionError("no equilibrium")
+
+
+@pytest.mark.parametrize("design", ["reference", "graded"])
+def test_envelope_theorem_at_an_equilibrium_of_the_peel(peel_states, design):
+    """At an equilibrium at fixed lift (u = 50, before the fold), the total derivative of the
+    stored energy, equilibrium re-solved for each perturbed design, is the partial gradient
+    with the prescribed dof moving with the reference (no state sensitivity needed)."""
+    S = np.linspace(0.0, L, N_DESIGN)
+    H = np.full(N_DESIGN, H_PEEL)
+    W = np.full(N_DESIGN, 150.0)
+    if design == "graded":      # near enough to the peeled strip for Newton from its state
+        H, W = H + 0.3 * np.sin(S / 17.0), W + 15.0 * np.cos(S / 23.0)
+    model = _model(H, W)
+    q = _equilibrium(model, _state(model, *peel_states["u50"]))
+    arrays, lawp = fast.model_arrays(model), fast.law_parameters(model)
+    jac = sen.design_jacobian(model, H, W)
+    g = sen.energy_design_gradient(q, arrays, lawp, jac)
+    n = N_DESIGN
+
+    def energy(h, v):
+        m = _model(H + h * v[:n], W + h * v[n:])
+        qq = _equilibrium(m, _fixed_lift_state(m, model, q))
+        e_int, e_adh, _ = _assemble(qq, fast.model_arrays(m), fast.law_parameters(m))
+        return e_int + e_adh
+
+    for i, v in enumerate(_directions(n, 2, 23)):
+        errs = []
+        for h in (1e-3, 1e-4):
+            fd = (energy(h, v) - energy(-h, v)) / (2 * h)
+            errs.append(abs(fd - g @ v) / abs(g @ v))
+        print(f"envelope {design} dir{i}: dE/dd {g @ v:.10g}; rel. error h 1e-3:{errs[0]:.1e} "
+              f"1e-4:{errs[1]:.1e}")
+        assert min(errs) < 1e-6
