@@ -20,7 +20,7 @@ from . import units
 from .fem.model import REFERENCE_SECTIONS, StripModel
 from .physics import adhesion as vdw
 from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS
-from .solve.path import END_ROTATIONS, MAX_EXTRAPOLATION, PREDICTORS, PeelDriver
+from .solve.driver import END_ROTATIONS, MAX_EXTRAPOLATION, PREDICTORS, run_peel
 
 #: File column -> PeelResult attribute (all energies in E L0^3, forces in E L0^2).
 COLUMNS = {
@@ -179,43 +179,48 @@ class Adhesion:
 
 @dataclass(frozen=True)
 class Solver:
-    """FE mesh, loading and solver options (docs/model.md §2, "default accuracy").
+    """FE mesh, loading and solver options (docs/model.md §2).
 
-    ============== ======== ====================================================
-    name           default  meaning
-    ============== ======== ====================================================
-    n_elements     200      FE elements on [0, L]
-    du_max         0.1      largest load step
-    du_min         None     smallest load step; None = du_max / 64
-    growth         2.0      step growth after an easy step (capped at du_max)
-    easy_iterations 4       a step that converged in at most this many iterations
-    max_iterations 12       Newton iterations per step before halving it
-    tolerance      1e-7     max-norm of the free residual (E L0^2)
-    gap_guard      0.5      line search keeps min(r1, r2) >= gap_guard * r_eq
-    u_max          300      budget: largest lift
-    max_steps      20000    budget: load steps
-    max_newton     100000   budget: Newton iterations in total
-    detach_fraction 0.05    detached when |Pi_adh| < this * w_adh A_c
-    relax_iterations 3000   relaxation iterations at a fold
-    follow_final_snap False relax the final snap until the strip rests (else stop
-                            once the adhesion left is below detach_fraction)
-    predictor      "extrapolate" start of Newton: "extrapolate" (polynomial through the
-                            last states of the branch) or "tangent" (a solve)
-    extrapolation_points 5  states of the branch the extrapolation goes through
-                            (2..8; 5 = quartic: 627 solves on the reference peel,
-                            3 = quadratic: 1016)
-    end_rotation   "free"   rotation of the lifted end: "free" or "clamped"
-    reference_sections "vertical" stress-free sections: "vertical" or "normal"
-    ============== ======== ====================================================
+    ================== ============= ==================================================
+    name               default       meaning
+    ================== ============= ==================================================
+    n_elements         200           FE elements on [0, L]
+    accuracy           1e-3          the one accuracy knob (see
+                                     :mod:`peelshape.solve.driver`): energy-balance
+                                     defect per step <= accuracy * Pi_c; the fold (u_inf)
+                                     bracketed to accuracy * max(u, 1)
+    du_max             5.0           cap on the load step (accuracy sets the steps)
+    growth             2.0           largest step growth after an easy step
+    easy_iterations    4             a step that converged in at most this many
+                                     iterations may grow
+    max_iterations     12            Newton iterations per step before halving it
+    tolerance          4e-8          max-norm of the free residual, relative to the force
+                                     scale w_adh * mean width (1e-7 E L0^2 on the
+                                     reference strip)
+    gap_guard          0.5           line search keeps min(r1, r2) >= gap_guard * r_eq
+    u_max              300           budget: largest lift
+    max_steps          20000         budget: load steps
+    max_newton         100000        budget: Newton iterations in total
+    detach_fraction    0.05          detached when |Pi_adh| < this * w_adh A_c
+    relax_iterations   3000          relaxation iterations at a fold
+    follow_final_snap  False         relax the final snap until the strip rests (else stop
+                                     once the adhesion left is below detach_fraction)
+    predictor          "extrapolate" start of Newton: "extrapolate" (polynomial through
+                                     the last states of the branch) or "tangent" (a solve)
+    extrapolation_points 5           states of the branch the extrapolation goes through
+                                     (2..8)
+    end_rotation       "free"        rotation of the lifted end: "free" or "clamped"
+    reference_sections "vertical"    stress-free sections: "vertical" or "normal"
+    ================== ============= ==================================================
     """
 
     n_elements: int = 200
-    du_max: float = 0.1
-    du_min: float | None = None
+    accuracy: float = 1e-3
+    du_max: float = 5.0
     growth: float = 2.0
     easy_iterations: int = 4
     max_iterations: int = 12
-    tolerance: float = 1e-7
+    tolerance: float = 4e-8
     gap_guard: float = 0.5
     u_max: float = 300.0
     max_steps: int = 20000
@@ -236,12 +241,10 @@ class Solver:
                 raise ValueError(f"solver.{name} must be an integer >= 1, got {v!r}")
         for name in ("du_max", "tolerance", "gap_guard", "u_max"):
             _finite_positive(f"solver.{name}", getattr(self, name))
-        if self.du_min is None:
-            object.__setattr__(self, "du_min", self.du_max / 64.0)
-        _finite_positive("solver.du_min", self.du_min)
-        if self.du_min > self.du_max:
-            raise ValueError(f"solver.du_min must be <= du_max = {self.du_max}, "
-                             f"got {self.du_min!r}")
+        if not (isinstance(self.accuracy, (int, float, np.floating)) and not isinstance(
+                self.accuracy, bool) and 1e-9 <= self.accuracy <= 1e-2):
+            raise ValueError(f"solver.accuracy must be a number in [1e-9, 1e-2], "
+                             f"got {self.accuracy!r}")
         if not (isinstance(self.growth, (int, float)) and self.growth >= 1.0):
             raise ValueError(f"solver.growth must be >= 1, got {self.growth!r}")
         if not (0.0 < self.detach_fraction < 1.0):
@@ -271,9 +274,6 @@ class PeelSetup:
     snapshot_u : tuple of float
         Lifts at which deformed configurations are stored (the first equilibrium at or
         beyond each).
-    backend : {"numba", "numpy"}
-        Implementation of the peel (see :data:`BACKENDS`): the compiled fast path by default,
-        the plain vectorised-numpy path as the reference it is tested against.
     """
 
     strip: Strip
@@ -281,7 +281,6 @@ class PeelSetup:
     adhesion: Adhesion = field(default_factory=Adhesion)
     solver: Solver = field(default_factory=Solver)
     snapshot_u: tuple = ()
-    backend: str = "numba"
 
     def __post_init__(self):
         for name, cls in (("strip", Strip), ("material", Material), ("adhesion", Adhesion),
@@ -297,8 +296,6 @@ class PeelSetup:
         if any(not math.isfinite(s) or s < 0 for s in snaps):
             raise ValueError(f"snapshot_u must be finite lifts >= 0, got {self.snapshot_u!r}")
         object.__setattr__(self, "snapshot_u", snaps)
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {tuple(BACKENDS)}, got {self.backend!r}")
 
     @property
     def contact_length(self):
@@ -315,15 +312,13 @@ class PeelSetup:
                 s[k] = v
             elif k in adh_names:
                 a[k] = v
-            elif k in ("snapshot_u", "backend", "strip", "material"):
+            elif k in ("snapshot_u", "strip", "material"):
                 top[k] = v
             else:
                 raise ValueError(f"unknown option {k!r}; allowed: "
                                  f"{sorted(solver_names | adh_names)}")
         solver = self.solver
         if s:
-            if "du_max" in s and "du_min" not in s:
-                s["du_min"] = None
             solver = replace(Solver(**{f.name: getattr(self.solver, f.name)
                                        for f in fields(Solver)}), **s)
         return replace(self, solver=solver, adhesion=replace(self.adhesion, **a), **top)
@@ -334,11 +329,14 @@ class PeelSetup:
 
         Keys: ``strip`` (``height``, ``width``, ``length``), ``material`` (``E``, ``nu``,
         ``shear_factor``), ``adhesion`` (``hamaker``, ``r0``, ``contact_length``, ...),
-        ``solver`` (see :class:`Solver`), ``snapshot_u``, ``backend``.  Lengths may be
+        ``solver`` (see :class:`Solver`), ``snapshot_u``.  Lengths may be
         given as ``"200 nm"``, the Hamaker constant as ``"1e-19 J"``, E as ``"2 GPa"``
         (E other than 2 GPa rescales nothing: the model is in E units, so it must be 1).
         """
-        allowed = {"strip", "material", "adhesion", "solver", "snapshot_u", "backend"}
+        if "backend" in d:
+            raise ValueError(f"backend = {d['backend']!r}: the setup has no backend any more (the "
+                             f"peel has one, compiled implementation); remove the key")
+        allowed = {"strip", "material", "adhesion", "solver", "snapshot_u"}
         unknown = set(d) - allowed
         if unknown:
             raise ValueError(f"unknown setup key(s) {sorted(unknown)}; allowed: "
@@ -369,7 +367,7 @@ class PeelSetup:
             if ad.get(k) is not None:
                 ad[k] = units.nondimensional(ad[k], "length", f"adhesion.{k}")
         sv = dict(d.get("solver", {}))
-        for k in ("du_max", "du_min", "u_max"):
+        for k in ("du_max", "u_max"):
             if sv.get(k) is not None:
                 sv[k] = units.nondimensional(sv[k], "length", f"solver.{k}")
         for part, cls_, dd in (("material", Material, md), ("adhesion", Adhesion, ad),
@@ -380,7 +378,7 @@ class PeelSetup:
                 raise ValueError(f"unknown {part} key(s) {sorted(bad)}; allowed: "
                                  f"{sorted(names)}")
         return cls(strip, Material(**md), Adhesion(**ad), Solver(**sv),
-                   tuple(d.get("snapshot_u", ())), d.get("backend", "numba"))
+                   tuple(d.get("snapshot_u", ())))
 
 
 # ---------------------------------------------------------------------------------------
@@ -419,19 +417,24 @@ class PeelResult:
     Path arrays (one entry per equilibrium state; the landed states of partial snaps
     included; the final snap's landing only with ``follow_final_snap``, and then it is the
     last entry and enters no maximum): ``u``, ``peel_force`` P(u), ``internal_energy``
-    Pi_int(u), ``adhesion_energy`` Pi_adh(u).
+    Pi_int(u), ``adhesion_energy`` Pi_adh(u), ``work`` Pi_ext(u) (the external work up to
+    each state: from the state's stored energy with the potential contact forces).
+    ``snaps``: ``(u, released energy)`` of each partial snap.
 
     Scalars: ``external_work`` Pi_ext^inf, ``max_internal_energy`` Pi_int^max,
     ``contact_energy`` Pi_c^inf = w_adh A_c, ``u_detach`` u_inf, ``max_peel_force`` P_max;
     ``status`` ("detached" or "failed") with ``reason``; counts ``n_steps``, ``n_snaps``,
-    ``n_newton`` (linear solves, relaxation included), ``n_relax``.
+    ``n_newton`` (linear solves, relaxation included), ``n_relax``, ``n_rejected`` (steps
+    redone shorter for accuracy).
     """
 
     u: np.ndarray
     peel_force: np.ndarray
     internal_energy: np.ndarray
     adhesion_energy: np.ndarray
+    work: np.ndarray
     snapshots: tuple
+    snaps: tuple
     external_work: float
     max_internal_energy: float
     contact_energy: float
@@ -443,6 +446,7 @@ class PeelResult:
     n_snaps: int
     n_newton: int
     n_relax: int
+    n_rejected: int
 
     @property
     def detached(self):
@@ -469,7 +473,7 @@ class PeelResult:
 
 
 def build_model(setup):
-    """The FE model of a setup (numpy backend)."""
+    """The FE model of a setup: mesh, reference configuration, adhesion points."""
     H_of, W_of = setup.strip.functions()
     L = setup.strip.length
     S = np.linspace(0.0, L, setup.solver.n_elements + 1)
@@ -493,21 +497,6 @@ def contact_energy(setup, model=None):
     return vdw.work_of_adhesion(a.hamaker, a.r0) * A_c
 
 
-def _run_numpy(setup, model, Pc):
-    return PeelDriver(model, setup.solver, Pc, setup.snapshot_u).run()
-
-
-def _run_numba(setup, model, Pc):
-    from .solve.fast import run_fast  # numba compiles (or loads its cache) on first use
-
-    return run_fast(model, setup.solver, Pc, setup.snapshot_u)
-
-
-#: Implementations of the peel: "numpy" (vectorised numpy element kernels, scipy's band
-#: solver, Python driver: the reference) and "numba" (compiled kernels and driver).
-BACKENDS = {"numpy": _run_numpy, "numba": _run_numba}
-
-
 def simulate(setup):
     """Peel the strip of ``setup`` to detachment.
 
@@ -521,7 +510,7 @@ def simulate(setup):
     """
     model = build_model(setup)
     Pc = contact_energy(setup, model)
-    rec = BACKENDS[setup.backend](setup, model, Pc)
+    rec = run_peel(model, setup.solver, Pc, setup.snapshot_u)
     snaps = []
     for u, q in rec.snapshots:
         snaps.append(Snapshot(u, np.stack([q[0::3], q[1::3]], axis=-1),
@@ -531,10 +520,11 @@ def simulate(setup):
     return PeelResult(
         u=np.asarray(rec.u), peel_force=P,
         internal_energy=np.asarray(rec.internal_energy),
-        adhesion_energy=np.asarray(rec.adhesion_energy), snapshots=tuple(snaps),
+        adhesion_energy=np.asarray(rec.adhesion_energy), work=np.asarray(rec.work),
+        snapshots=tuple(snaps), snaps=tuple(rec.snaps),
         external_work=float(rec.external_work),
         max_internal_energy=float(rec.max_internal_energy), contact_energy=float(Pc),
-        u_detach=float(rec.u_detach) if ok else float(rec.u[-1] if rec.u else 0.0),
+        u_detach=float(rec.u_detach) if ok else float(rec.u[-1] if len(rec.u) else 0.0),
         max_peel_force=float(rec.max_peel_force),
         status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
-        n_newton=rec.n_newton, n_relax=rec.n_relax)
+        n_newton=rec.n_newton, n_relax=rec.n_relax, n_rejected=rec.n_rejected)

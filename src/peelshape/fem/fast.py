@@ -22,14 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from .._jit import kernel
 
-# No floating-point licences for the compiler (fastmath): with fused multiply-adds the
-# rounding depended on how a process specialised a function, and results differed in the
-# last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
-_FM = False
-# error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
-# treat as a failed step) instead of raising ZeroDivisionError out of a peel.
 
 KL = 5
 KV = 10                 # row of the diagonal
@@ -42,19 +36,19 @@ MODE_CODES = {"potential": POTENTIAL, "no_moment": NO_MOMENT, "lever_arm": LEVER
 _SERIES_SWITCH = 1e-2   # as physics.adhesion
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def is_symmetric(ab):
     """Whether a band array is in symmetric storage (else general): its shape tells."""
     return ab.shape[1] == NSYM
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def diag_col(ab):
     """Where the diagonal sits in a band array: 0 in symmetric storage, KV in general."""
     return 0 if is_symmetric(ab) else KV
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def entry(ab, i, j):
     """``A[i, j]`` of a band array in either storage (``|i - j| <= KL``)."""
     if is_symmetric(ab):
@@ -72,7 +66,10 @@ def model_arrays(model):
         N_a (m,), N_b (m,), weight (m,), H (m,), W (m,))``.
     """
     pts = model.points
-    f = np.ascontiguousarray
+    # writable C-contiguous float copies: read-only inputs (np.broadcast_to of a callable
+    # strip) would make numba compile a second specialisation of every kernel
+    def f(a):
+        return np.array(a, dtype=a.dtype, order="C", copy=True)
     return (f(model.length), f(model.stiffness), f(model.ref_strain),
             f(pts.element.astype(np.int64)), f(pts.shape[:, 0]), f(pts.shape[:, 1]),
             f(pts.weight), f(pts.H), f(pts.W))
@@ -89,7 +86,7 @@ def law_parameters(model):
             float(model.cutoff[0]), float(model.cutoff[1]))
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _edge(r, c9, c3):
     """p, p', gamma at gap r."""
     inv = 1.0 / r
@@ -104,7 +101,7 @@ def _edge(r, c9, c3):
     return p, dp, g
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _p_derivative(r, c9, c3, k):
     """k-th derivative of p at r."""
     a9, a3 = c9, c3
@@ -117,7 +114,7 @@ def _p_derivative(r, c9, c3, k):
     return a9 * r ** (-n9) + a3 * r ** (-n3)
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _thick_point(y, c, s, H, W, c9, c3):
     """phi and its (y, theta) derivatives, thick-section law."""
     r1 = y - 0.5 * H * c
@@ -134,7 +131,7 @@ def _thick_point(y, c, s, H, W, c9, c3):
     return phi, py, pt, pyy, pyt, ptt
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _exact_closed(y, h, c9, c3):
     """Section moments of the exact law (g and its y, h derivatives), closed form: divides
     by h, so for |h| >= _SERIES_SWITCH y only."""
@@ -150,7 +147,7 @@ def _exact_closed(y, h, c9, c3):
     return g, gy, gyy, gh, gyh, ghh
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _exact_series(y, h, c9, c3):
     """The moments of :func:`_exact_closed` by their series in h (near-horizontal sections)."""
     q0 = _p_derivative(y, c9, c3, 0)
@@ -170,7 +167,7 @@ def _exact_series(y, h, c9, c3):
     return g, gy, gyy, gh, gyh, ghh
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W):
     """phi and its (y, theta) derivatives from the exact law's section moments."""
     WH = W * H
@@ -179,7 +176,7 @@ def _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W):
             WH * (ghh * hp * hp - gh * H * c))
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def line_potential(y, c, s, H, W, c9, c3, law):
     """phi and its (y, theta) derivatives at one point (cf. physics.adhesion)."""
     if law == THICK:
@@ -192,7 +189,7 @@ def line_potential(y, c, s, H, W, c9, c3, law):
     return _exact_point(g, gy, gyy, gh, gyh, ghh, c, s, H, W)
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def cutoff_window(d, cut0, cut1):
     """The fade ``chi(d)`` of the adhesion inside its window ``cut0 < d < cut1`` and its first
     two derivatives (the quintic smoothstep of physics.adhesion.cutoff_factor; ``d = y - H/2``).
@@ -217,7 +214,7 @@ _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1, _PIO2_1T = 1.57079632673412561417e+00, 6.07710050650619224932e-11
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def sincos_rows(t, c, s, n):
     """``c[i], s[i] = cos(t[i]), sin(t[i])`` for ``i < n`` (separate arrays, |t| < 1e5)."""
     for i in range(n):
@@ -252,7 +249,7 @@ _BIL, _BEPS, _BGAM, _BN, _BQ, _BDE, _BDG, _BDK = range(42, 50)
 NBEAM = 50
 
 
-@njit(cache=True)
+@kernel
 def workspace(arrays):
     """Work space of :func:`assemble` for the model arrays of :func:`model_arrays` (it holds
     their beam rows: use it with these arrays only):
@@ -273,7 +270,7 @@ def workspace(arrays):
     return np.empty((4, 4)), bb, np.empty(m, np.int64), np.empty((NBUF, m))
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _exact_block(n, buf, c9, c3, with_tangent):
     """The exact law (closed form) at the ``n`` gathered points, branch-free so that the
     loop vectorises (the residual-only loop computes, after inlining, only what it stores).
@@ -295,7 +292,7 @@ def _exact_block(n, buf, c9, c3, with_tangent):
                 g, gy, gyy, gh, gyh, ghh, c, buf[_S, j], H, buf[_W, j])
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _thick_block(n, buf, c9, c3, with_tangent):
     """The thick-section law at the ``n`` gathered points, branch-free."""
     for j in range(n):
@@ -304,7 +301,7 @@ def _thick_block(n, buf, c9, c3, with_tangent):
                                       buf[_W, j], c9, c3)
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _beam_tangent(bb, e):
     """The element tangent of element ``e`` from its rows in ``bb`` (material, bending and
     geometric parts; the 21 entries of the upper triangle, row by row)."""
@@ -357,7 +354,7 @@ def _beam_tangent(bb, e):
             lb5 * be5 + lg5 * bg5 + kb + lgt)
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _beam_block(n_el, bb, with_tangent):
     """Per-element beam terms into ``bb`` (rows _B*): energy, residual rows 0..2 (rows 3..5
     are -row 0, -row 1, row 2, exactly), the moment term and the element tangent (upper
@@ -416,7 +413,7 @@ def _beam_block(n_el, bb, with_tangent):
                 bb[_BK + r, e] = k[r]
 
 
-@njit(cache=True, inline="always", fastmath=_FM, error_model="numpy")
+@kernel(inline="always")
 def _scatter4(ab, K4, i0, off, sym):
     """Add the (y, theta) block of both nodes of the element starting at dof i0 (its lower
     triangle only in symmetric storage)."""
@@ -428,7 +425,7 @@ def _scatter4(ab, K4, i0, off, sym):
                 ab[cb, off + ra - cb] += K4[a, b]
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def assemble(q, model, law, with_tangent, R, ab, work):
     """Energies, residual ``R`` and band tangent ``ab`` (both overwritten) at state ``q``.
 
@@ -588,7 +585,7 @@ def assemble(q, model, law, with_tangent, R, ab, work):
     return e_int, e_adh
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def apply_dirichlet(ab, fixed):
     """Identity rows and columns for the ``fixed`` dofs (in place, either storage)."""
     n = ab.shape[0]
@@ -603,7 +600,7 @@ def apply_dirichlet(ab, fixed):
         ab[j, off] = 1.0
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def ldlt_factor(ab):
     """LDL^T of a symmetric band matrix without pivoting, in place (lower half of the band;
     either storage).
@@ -640,7 +637,7 @@ def ldlt_factor(ab):
     return True
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def expand_symmetric(sb, ab):
     """The general band ``ab`` of the matrix held in symmetric storage ``sb`` (the fill-in
     entries 0..KL-1 are left to :func:`lu_factor`)."""
@@ -655,7 +652,7 @@ def expand_symmetric(sb, ab):
             ab[j + i, KV - i] = sb[j, i]
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def ldlt_subst(ab, b):
     """Solve with the factors of :func:`ldlt_factor`; ``b`` overwritten.
 
@@ -682,7 +679,7 @@ def ldlt_subst(ab, b):
     return math.isfinite(b[0]) and math.isfinite(b[n - 1])
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def lu_factor(ab, ipiv):
     """LU with partial pivoting of a general band matrix in place (LAPACK gbtf2).
 
@@ -723,7 +720,7 @@ def lu_factor(ab, ipiv):
     return True
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def lu_subst(ab, b, ipiv):
     """Solve with the factors of :func:`lu_factor` (LAPACK gbtrs); ``b`` overwritten."""
     n = ab.shape[0]

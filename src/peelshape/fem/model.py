@@ -18,10 +18,6 @@ from ..errors import GeometryError
 from ..physics import adhesion as vdw
 from ..physics import beam
 
-#: Half-bandwidth of the assembled tangent (2-node elements, 3 dofs per node).
-BANDWIDTH = 5
-# Element-local indices of the (y, theta) dofs of both nodes, on which adhesion acts.
-_ADH_LOCAL = np.array([[1, 2, 4, 5]])
 
 
 @dataclass(frozen=True)
@@ -199,8 +195,11 @@ class StripModel:
         self.hamaker, self.r0 = hamaker, r0
         self.section_law, self.contact_forces = section_law, contact_forces
         self.cutoff = (np.inf, np.inf) if cutoff is None else (0.5 * cutoff, float(cutoff))
-        self.H_nodes = np.asarray(H_of(S), float)
-        self.W_nodes = np.asarray(W_of(S), float)
+        self.H_nodes = np.array(H_of(S), float)
+        self.W_nodes = np.array(W_of(S), float)
+        # the scale of the forces (Kendall's steady peel force w_adh W): Newton's test is
+        # relative to it, so that a strip scaled in width converges alike
+        self.force_scale = vdw.work_of_adhesion(hamaker, r0) * float(np.mean(self.W_nodes))
         X, Y, T = reference_axis(S, self.H_nodes, self.r_eq, reference_sections)
         q0 = np.zeros(self.ndof)
         q0[0::3], q0[1::3], q0[2::3] = X, Y, T
@@ -210,20 +209,11 @@ class StripModel:
                                                 np.asarray(W_of(Sm), float), E, nu, shear_factor)
         # Reference strains: the strains of the stress-free configuration q_ref.
         self.ref_strain = beam.strains(q0[self.edofs_of(self.n_el)], self.length)
-        # Element dof indices (n_el, 6) and their positions in the flattened band storage
-        # ab[BW + i - j, j] = K[i, j] (scipy.linalg.solve_banded layout).
-        self.edofs = self.edofs_of(self.n_el)
-        rows = self.edofs[:, :, None]
-        cols = self.edofs[:, None, :]
-        self._band_index = ((BANDWIDTH + rows - cols) * self.ndof + cols).ravel()
-        self._band_size = (2 * BANDWIDTH + 1) * self.ndof
+        self.edofs = self.edofs_of(self.n_el)      # element dof indices (n_el, 6)
         if contact_start is None:
             self.points = None
         else:
             self.points = adhesion_points(S, H_of, W_of, contact_start, n_gauss)
-            # Adhesion acts on (y, theta) of both nodes: local dofs 1, 2, 4, 5.
-            self._adh_elems = np.unique(self.points.element)
-            self._adh_rows = self._adh_elems[:, None]
 
     @staticmethod
     def edofs_of(n_el):
@@ -244,124 +234,8 @@ class StripModel:
         t = pts.shape[:, 0] * q[3 * e + 2] + pts.shape[:, 1] * q[3 * e + 5]
         return y, t
 
-    def min_gap(self, q):
-        """Least gap ``min(r1, r2)`` over the adhesion points (inf without adhesion)."""
-        if self.points is None:
-            return np.inf
-        y, t = self.point_state(q)
-        return float(np.min(y - 0.5 * self.points.H * np.abs(np.cos(t))))
-
-    def min_cos(self, q):
-        """Least ``cos(theta)`` over the adhesion points within reach of the substrate (the
-        thick law needs it > 0 there)."""
-        if self.points is None:
-            return 1.0
-        y, t = self.point_state(q)
-        near = y - 0.5 * self.points.H < self.cutoff[1]
-        return float(np.min(np.cos(t[near]))) if np.any(near) else 1.0
-
     def lower_surface(self, q):
         """Lower-edge positions at the nodes, shape (n_nodes, 2)."""
         x, y, t = q[0::3], q[1::3], q[2::3]
         h = 0.5 * self.H_nodes
         return np.stack([x + h * np.sin(t), y - h * np.cos(t)], axis=-1)
-
-    # -- energies, residual, tangent ----------------------------------------------------
-
-    def internal_energy(self, q):
-        e, _, _ = beam.element_terms(self.element_dofs(q), self.length, self.stiffness,
-                                     self.ref_strain, with_tangent=False)
-        return float(e.sum())
-
-    def adhesion_energy(self, q):
-        if self.points is None:
-            return 0.0
-        y, t = self.point_state(q)
-        pts = self.points
-        phi = vdw.point_forces(y, t, pts.H, pts.W, self.hamaker, self.r0, self.section_law,
-                               self.contact_forces, self.cutoff)[0]
-        return float(pts.weight @ phi)
-
-    def evaluate(self, q, with_tangent=True):
-        """Energies, residual and band tangent at ``q``.
-
-        Returns
-        -------
-        internal, adhesion : float
-            ``Pi_int`` and ``Pi_adh``.
-        R : ndarray, shape (ndof,)
-            ``d(Pi_int + Pi_adh)/dq`` (for ``potential``; the generalised adhesion forces
-            of the chosen mode otherwise).
-        ab : ndarray, shape (2*BANDWIDTH+1, ndof) or None
-            Tangent in band storage.
-        """
-        qe = self.element_dofs(q)
-        e_int, fe, Ke = beam.element_terms(qe, self.length, self.stiffness, self.ref_strain,
-                                           with_tangent)
-        e_adh = 0.0
-        if self.points is not None:
-            pts = self.points
-            y, t = self.point_state(q)
-            phi, f, k = vdw.point_forces(y, t, pts.H, pts.W, self.hamaker, self.r0,
-                                         self.section_law, self.contact_forces, self.cutoff)
-            e_adh = float(pts.weight @ phi)
-            # Points come n_gauss per element, grouped by element: sum them per element.
-            ne, ng = self._adh_elems.shape[0], pts.size // self._adh_elems.shape[0]
-            wN = pts.weight[:, None] * pts.shape                        # (m, 2)
-            # Local (y, theta) dofs of node a: 1, 2; node b: 4, 5.
-            floc = (wN[:, :, None] * f[:, None, :]).reshape(ne, ng, 4).sum(axis=1)
-            fe[self._adh_rows, _ADH_LOCAL] += floc
-            if with_tangent:
-                kloc = (wN[:, :, None, None, None] * pts.shape[:, None, None, :, None]
-                        * k[:, None, :, None, :])                      # (m, 2, 2, 2, 2)
-                kloc = kloc.reshape(ne, ng, 4, 4).sum(axis=1)
-                Ke[self._adh_rows[:, :, None], _ADH_LOCAL[:, :, None],
-                   _ADH_LOCAL[:, None, :]] += kloc
-        R = np.bincount(self.edofs.ravel(), weights=fe.ravel(), minlength=self.ndof)
-        ab = None
-        if with_tangent:
-            ab = np.bincount(self._band_index, weights=Ke.ravel(),
-                             minlength=self._band_size).reshape(2 * BANDWIDTH + 1, self.ndof)
-        return float(e_int.sum()), e_adh, R, ab
-
-
-def band_column(ab, j):
-    """Column ``j`` of the matrix held in band storage, as (row indices, values)."""
-    ndof = ab.shape[1]
-    i = np.arange(max(0, j - BANDWIDTH), min(ndof, j + BANDWIDTH + 1))
-    return i, ab[BANDWIDTH + i - j, j]
-
-
-def band_matvec(ab, v):
-    """``K @ v`` for a matrix in band storage."""
-    ndof = ab.shape[1]
-    out = np.zeros(ndof)
-    for d in range(-BANDWIDTH, BANDWIDTH + 1):
-        # entries K[i, i + d] sit at ab[BANDWIDTH - d, i + d]
-        row = ab[BANDWIDTH - d]
-        if d >= 0:
-            out[:ndof - d] += row[d:] * v[d:]
-        else:
-            out[-d:] += row[:ndof + d] * v[:ndof + d]
-    return out
-
-
-def band_to_dense(ab):
-    """Dense matrix of a band-stored one (for tests)."""
-    ndof = ab.shape[1]
-    K = np.zeros((ndof, ndof))
-    for j in range(ndof):
-        i, v = band_column(ab, j)
-        K[i, j] = v
-    return K
-
-
-def apply_dirichlet(ab, fixed):
-    """Replace the rows and columns of ``fixed`` dofs by those of the identity (in place)."""
-    ndof = ab.shape[1]
-    for j in fixed:
-        ab[:, j] = 0.0
-        cols = np.arange(max(0, j - BANDWIDTH), min(ndof, j + BANDWIDTH + 1))
-        ab[BANDWIDTH + j - cols, cols] = 0.0
-        ab[BANDWIDTH, j] = 1.0
-    return ab

@@ -38,7 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from .._jit import kernel
 
 from ..geometry import interval_weights
 from ..physics import beam
@@ -68,7 +68,7 @@ __all__ = [
 # beam: partials of Pi_int and of phi^T R_int with respect to stiffness and reference strains
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always")
 def _element_strains(q, i0, l):
     """Midpoint strains (eps, gam, kappa) of the element whose dofs start at ``i0``, and the
     cosine and sine of its midpoint rotation (as physics.beam.strains)."""
@@ -81,7 +81,7 @@ def _element_strains(q, i0, l):
     return dx * c + dy * s - 1.0, -dx * s + dy * c, (q[i0 + 5] - q[i0 + 2]) * il, c, s
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _beam_energy_partials(q, length, stiff, ref, d_stiff, d_ref):
     """``dPi_int/d stiffness`` and ``dPi_int/d ref_strain`` (both (n_el, 3)) into the
     outputs; returns ``Pi_int``.
@@ -106,7 +106,7 @@ def _beam_energy_partials(q, length, stiff, ref, d_stiff, d_ref):
     return e_int
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _beam_residual_partials(q, v, length, stiff, ref, d_stiff, d_ref):
     """Partials of ``v^T R_int(q)`` with respect to stiffness and reference strains (both
     (n_el, 3)) into the outputs; returns ``v^T R_int``.
@@ -144,7 +144,7 @@ def _beam_residual_partials(q, v, length, stiff, ref, d_stiff, d_ref):
 # adhesion: partials of the faded line potential with respect to the section's H and W
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always")
 def section_height_partials(y, c, s, H, c9, c3, law):
     """``d phi/dH`` of the line potential per unit width and its (y, theta) derivatives.
 
@@ -168,7 +168,7 @@ def section_height_partials(y, c, s, H, c9, c3, law):
     return 0.5 * (p1 + p2), 0.5 * (dp1 + dp2), 0.25 * H * s * (dp1 - dp2)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always")
 def _point_partials(y, c, s, H, c9, c3, law, cut0, cut1):
     """The faded line potential per unit width ``Phi = chi(y - H/2) phi(y, theta, H, W=1)``
     and the derivatives the design partials need:
@@ -188,7 +188,7 @@ def _point_partials(y, c, s, H, c9, c3, law, cut0, cut1):
     return phi, py, pt, pH, pyH, ptH
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _adhesion_partials(q, v, model, law, d_H, d_W, directional):
     """Partials of ``Pi_adh`` (``directional`` False) or of ``v^T R_adh`` (True) with respect
     to the points' H and W, shape (m,), into ``d_H``, ``d_W``; returns the value itself."""
@@ -236,7 +236,7 @@ def _adhesion_partials(q, v, model, law, d_H, d_W, directional):
     return total
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def energy_partials(q, model, law, d_stiffness, d_ref_strain, d_H, d_W):
     """Partial derivatives of the stored energy at state ``q``, model arrays held fixed.
 
@@ -265,7 +265,7 @@ def energy_partials(q, model, law, d_stiffness, d_ref_strain, d_H, d_W):
     return e_int, e_adh
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def residual_partials(q, phi, model, law, d_stiffness, d_ref_strain, d_H, d_W):
     """Partial derivatives of the directional residual ``phi^T R(q)``, model arrays held fixed.
 
@@ -471,7 +471,7 @@ def design_jacobian(model, H, W):
                           f(dX_ddY), pt_j, f(pt_t), prescribed)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def chain_to_design(d_stiffness, d_ref_strain, d_H, d_W, jac, out):
     """Gradient with respect to ``(H_1..H_n, W_1..W_n)`` from partials with respect to the
     model arrays (the transposed Jacobian of :class:`DesignJacobian` applied).
@@ -520,14 +520,14 @@ def chain_to_design(d_stiffness, d_ref_strain, d_H, d_W, jac, out):
         out[n + j + 1] += t * d_W[k]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _energy_gradient(q, model, law, jac, d_stiff, d_ref, d_H, d_W, out):
     e_int, e_adh = energy_partials(q, model, law, d_stiff, d_ref, d_H, d_W)
     chain_to_design(d_stiff, d_ref, d_H, d_W, jac, out)
     return e_int, e_adh
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _residual_gradient(q, phi, model, law, jac, d_stiff, d_ref, d_H, d_W, out):
     total = residual_partials(q, phi, model, law, d_stiff, d_ref, d_H, d_W)
     chain_to_design(d_stiff, d_ref, d_H, d_W, jac, out)

@@ -1,67 +1,83 @@
-"""The peel path of :mod:`peelshape.solve.path`, compiled with numba.
+"""The peel: displacement control to full detachment, compiled with numba.
 
-The same algorithm, step for step: tangent predictor, guarded Newton, step halving and
-growth, fold -> pseudo-transient relaxation, detachment and partial snaps, budgets.  All
-work arrays are allocated once per peel; nothing is allocated inside the Newton loop.
-:class:`peelshape.solve.path.PeelDriver` with the numpy model stays the reference this is
-tested against (tests/test_fast.py).
+The left end (node 0) is lifted by ``u``, its horizontal position held and its rotation free
+(or clamped); every other dof is free.  Each load step starts from a predictor (the
+polynomial through the last equilibrium states of the branch, or the response to the lift
+through the tangent on the first step of a branch) and Newton corrects it to a max-norm
+residual below the tolerance (chord steps reuse the last factorization while the residual
+contracts fast).
+
+**Energies from the state.**  With the conservative (``potential``) contact forces the stored
+energy ``E = Pi_int + Pi_adh`` satisfies ``dE/du = P`` along an equilibrium branch, so the
+external work up to a state is ``Pi_ext(u) = E(u) - E(0) + sum of the energies released at
+earlier snaps``, exact whatever the step.  The non-conservative modes integrate ``P du`` by the
+trapezoid rule (no stored energy to take it from).
+
+**Accuracy-controlled steps.**  One number, ``accuracy``, controls the peel:
+
+- a step is accepted when its energy-balance defect ``|dE - (P_0 + P_1) du / 2|`` (the
+  trapezoid rule's error on this step, ``~ P'' du^3 / 12``; a branch jumped over a snap shows
+  as a large defect) is at most ``accuracy * Pi_c``; else it is redone shorter.  The next
+  step grows or shrinks by ``(accuracy * Pi_c / defect)^(1/3)`` (at most ``growth``, and
+  only after an easy Newton solve), capped at ``du_max``.  For the non-conservative modes the
+  defect is estimated from the curvature of P(u);
+- a step whose Newton solve fails is halved and the failed lift kept as the upper end of a
+  bracket: the fold (the limit point at which the branch ends) is located by bisection to
+  ``accuracy * max(u, 1)``; there the strip snaps and a relaxation finds where it lands.
+  ``u_inf`` is the middle of the final bracket;
+- the maxima ``Pi_int^max`` and ``P_max`` are refined by a parabola through the sampled maximum
+  and its neighbours on the same branch (:func:`path_maxima`).
+
+All work arrays are allocated once per peel; nothing is allocated inside the Newton loop.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-
-def _invalidate_stale_cache():
-    """numba's on-disk cache of this module's functions is checked against this file only,
-    not against the kernels of :mod:`peelshape.fem.fast` compiled into them: drop it when
-    that module changed since the cache was written (a stale driver would run old kernels).
-    """
-    here = Path(__file__)
-    cache = here.parent / "__pycache__"
-    kernels = here.parent.parent / "fem" / "fast.py"
-    try:
-        digest = hashlib.sha256(kernels.read_bytes() + here.read_bytes()).hexdigest()
-        marker = cache / "fast.kernels.sha256"
-        if marker.exists() and marker.read_text() == digest:
-            return
-        for f in cache.glob("fast.*.nb[ic]"):
-            f.unlink()
-        cache.mkdir(exist_ok=True)
-        marker.write_text(digest)
-    except OSError:  # read-only install: numba then cannot cache either
-        pass
-
-
-_invalidate_stale_cache()
-
-# No floating-point licences for the compiler (fastmath): with fused multiply-adds the
-# rounding depended on how a process specialised a function, and results differed in the
-# last bit between a serial and a parallel run (measured: 3 % faster, not bit-stable).
-_FM = False
-# error_model="numpy" on every kernel: a division by zero gives inf / nan (which the drivers
-# treat as a failed step) instead of raising ZeroDivisionError out of a peel.
-
+from .._jit import kernel
 from ..fem.fast import (NROWS, NSYM, THICK, apply_dirichlet, assemble, diag_col, entry,
                         expand_symmetric, is_symmetric, ldlt_factor, ldlt_subst, lu_factor,
                         lu_subst, workspace)
-from .path import (CHORD_CONTRACTION, FLOW_DECREASE, FLOW_INCREASE, FLOW_START, RELAX_DECREASE,
-                   RELAX_INCREASE, RELAX_MIN, RELAX_START, PathRecord, path_maxima)
 
+#: Dofs held by the support: x and y of node 0 (y is the prescribed one), and its rotation
+#: too when the end is clamped.
+END_ROTATIONS = ("free", "clamped")
+PREDICTORS = ("extrapolate", "tangent")
+#: Largest number of branch states the extrapolating predictor may go through.
+MAX_EXTRAPOLATION = 8
 PRESCRIBED = 1
+# Newton reuses the factorization of its last tangent (a chord step) while the residual
+# contracts at least this much per iteration, and refactors otherwise.
+CHORD_CONTRACTION = 0.0
+# ... and gives up (the step is halved) when, from the fourth iteration on, the residual
+# contracts less than this: a converging Newton iteration is far faster by then.
+NEWTON_STALL = 0.3
+# Damping schedule of the relaxation at folds (dimensionless c, see _relax_descent) ...
+RELAX_START, RELAX_DECREASE, RELAX_INCREASE, RELAX_MIN = 1e-2, 0.3, 4.0, 1e-14
+# ... and of the pseudo-transient flow used for the non-conservative force modes.
+FLOW_START, FLOW_DECREASE, FLOW_INCREASE = 1e-2, 0.5, 4.0
+# Step control: safety factor and the least change of a step.
+STEP_SAFETY, STEP_SHRINK_MIN = 0.9, 0.2
+# The fold is bracketed to FOLD_SHARE * accuracy * max(u, 1): Pi_ext^inf then moves by
+# P du_inf ~ a tenth of accuracy * Pi_ext.
+FOLD_SHARE = 0.1
+# Target of the extrapolating predictor's miss (max-norm, rotations times H/2; L0): a few
+# percent of r0 = 0.4, over which the adhesion changes, keeps Newton at one or two
+# corrections per step.
+PREDICTOR_MISS = 0.02
+# Sections of the thick law must keep cos(theta) above this at adhesion points: the law
+# diverges at 90 degrees.
 _THICK_MIN_COS = 1e-3
 
 # status codes of _peel
 RUNNING, DETACHED_FOLD, DETACHED_FOLD_MOVING, DETACHED_GRADUAL = 0, 1, 2, 3
 FAIL_START, FAIL_UMAX, FAIL_STEPS, FAIL_NEWTON, FAIL_RELAX = 4, 5, 6, 7, 8
 
-
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _admissible(q, model, law, gap_min):
     """Gap guard of PeelDriver._admissible.  A non-finite q passes here and fails at the
     residual check that follows every use."""
@@ -82,7 +98,7 @@ def _admissible(q, model, law, gap_min):
     return True
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _factor(ab, fixed, ipiv, abw, ag):
     """Factor the tangent ``ab`` with Dirichlet rows in place.
 
@@ -99,7 +115,7 @@ def _factor(ab, fixed, ipiv, abw, ag):
     return 2 if lu_factor(ab, ipiv) else 0
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _subst(ab, ag, b, ipiv, kind):
     """Solve with the factors of :func:`_factor` (``b`` overwritten)."""
     if kind == 1:
@@ -111,7 +127,7 @@ def _subst(ab, ag, b, ipiv, kind):
     return False
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _guarded(q, dq, out, model, law, gap_min):
     """``out = q + a dq`` with the largest ``a = 2^-k`` (k <= 10) that is admissible."""
     a = 1.0
@@ -124,7 +140,7 @@ def _guarded(q, dq, out, model, law, gap_min):
     return False
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _residual_norm(R, free):
     res = 0.0
     for i in range(R.shape[0]):
@@ -137,7 +153,7 @@ def _residual_norm(R, free):
     return res
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, snap_u,
             out_snap, out_snap_u):
     """Append an equilibrium state (and the snapshots it reaches)."""
@@ -152,7 +168,7 @@ def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, 
     return n_rec + 1, n_shot
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _newton(q, model, law, fixed, free, tol, max_it, gap_min, n_newton,
             max_newton, W):
     """Newton at fixed prescribed dofs from ``q`` (updated in place), as PeelDriver._newton:
@@ -178,7 +194,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, n_newton,
             return False, it, e_int, e_adh, n_newton
         if res < tol:
             return True, it, e_int, e_adh, n_newton
-        if it == max_it or (it >= 2 and res >= prev):
+        if it == max_it or (it >= 2 and res >= prev) or (it >= 4 and res > NEWTON_STALL * prev):
             break
         n_newton += 1
         if n_newton > max_newton:
@@ -200,7 +216,7 @@ def _newton(q, model, law, fixed, free, tol, max_it, gap_min, n_newton,
     return False, it, e_int, e_adh, n_newton
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _tangent_predictor(q, du, out, model, law, fixed, gap_min, W):
     """``out = q + du v`` guarded, ``v`` the response to a unit lift through the tangent."""
     R, ab, rhs, trial, ipiv, abw, ag, AW = W
@@ -221,7 +237,7 @@ def _tangent_predictor(q, du, out, model, law, fixed, gap_min, W):
     return _guarded(q, rhs, out, model, law, gap_min)
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _relax_start(qn, model, law, Dg, W):
     """Assemble at the start of a relaxation and set the damping scaling ``Dg`` (the
     tangent's diagonal, PeelDriver._relax_start).  Returns ``(Pi_int, Pi_adh)``."""
@@ -235,7 +251,7 @@ def _relax_start(qn, model, law, Dg, W):
     return e_int, e_adh
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
                    n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W):
     # acceptance as path._descends: energy down, or unchanged to round-off with the
@@ -287,7 +303,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
     return False, True, e_int, e_adh, n_newton, n_relax
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel
 def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget, easy,
                 max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W):
     """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
@@ -351,26 +367,72 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     return False, True, e_int, e_adh, n_newton, n_relax
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
-def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
-          out_u, out_P, out_Ei, out_Ea, out_snap, out_snap_u, counters, floats):
-    """Run the peel (PeelDriver._run, compiled).  Returns the status code; records go to
-    the ``out_*`` arrays.
+@kernel
+def _parabola(xs, ys, n, x):
+    """The parabola through the last three of the ``n`` points ``(xs, ys)``, at ``x``."""
+    x0, x1, x2 = xs[n - 3], xs[n - 2], xs[n - 1]
+    return (ys[n - 3] * (x - x1) * (x - x2) / ((x0 - x1) * (x0 - x2))
+            + ys[n - 2] * (x - x0) * (x - x2) / ((x1 - x0) * (x1 - x2))
+            + ys[n - 1] * (x - x0) * (x - x1) / ((x2 - x0) * (x2 - x1)))
 
-    fopt = (du_max, du_min, growth, tolerance, gap_min, u_max, detach_fraction,
-            extrapolate (0/1), follow_final_snap (0/1))
+
+@kernel
+def _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model, law, fixed, gap_min,
+             prescribed0, W):
+    """Start of Newton at ``u_new`` into ``qn``: the polynomial through the ``n_hist`` states
+    of the branch (``extrapolate``, two or more states), else the tangent response.  Returns
+    whether an admissible start was found and whether a solve was spent."""
+    ndof = q.shape[0]
+    solved = False
+    if extrapolate and n_hist >= 2:
+        for i in range(ndof):
+            qn[i] = 0.0
+        for a in range(n_hist):
+            w = 1.0
+            for b in range(n_hist):
+                if b != a:
+                    w *= (u_new - hist_u[b]) / (hist_u[a] - hist_u[b])
+            for i in range(ndof):
+                qn[i] += w * hist_q[a, i]
+        have = True
+    else:
+        solved = True
+        have = _tangent_predictor(q, u_new - hist_u[n_hist - 1], qn, model, law, fixed,
+                                  gap_min, W)
+    if have:
+        qn[PRESCRIBED] = prescribed0 + u_new
+        if not _admissible(qn, model, law, gap_min):
+            rhs, trial = W[2], W[3]
+            for i in range(ndof):
+                rhs[i] = qn[i] - q[i]
+            have = _guarded(q, rhs, qn, model, law, gap_min)
+    return have, solved
+
+
+@kernel
+def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
+          out_u, out_P, out_Ei, out_Ea, out_W, out_seg, out_snap, out_snap_u, out_rel_u,
+          out_rel_E, counters, floats):
+    """Run the peel.  Returns the status code; the equilibrium states go to the ``out_*``
+    arrays (lift, force, Pi_int, Pi_adh, Pi_ext, branch number), the snaps to ``out_rel_u``,
+    ``out_rel_E`` (lift and released energy).
+
+    fopt = (du_max, growth, tolerance, gap_min, u_max, detach_fraction, extrapolate (0/1),
+            follow_final_snap (0/1), accuracy)
     iopt = (easy_iterations, max_iterations, max_steps, max_newton, relax_iterations,
             extrapolation_points)
-    counters (out) = (n_records, n_steps, n_snaps, n_newton, n_relax, landing, n_snapshots)
+    counters (out) = (n_records, n_steps, n_snaps, n_newton, n_relax, landing, n_snapshots,
+                      n_rejected, n_failed, failed_iterations)
     floats (out) = (external_work, u_detach)
     """
-    du_max, du_min, growth, tol, gap_min, u_max, detach = (fopt[0], fopt[1], fopt[2],
-                                                           fopt[3], fopt[4], fopt[5], fopt[6])
-    extrapolate = fopt[7] != 0.0
-    follow = fopt[8] != 0.0
+    du_max, growth, tol, gap_min, u_max, detach = (fopt[0], fopt[1], fopt[2], fopt[3],
+                                                   fopt[4], fopt[5])
+    extrapolate = fopt[6] != 0.0
+    follow = fopt[7] != 0.0
+    accuracy = fopt[8]
     easy, max_it, max_steps, max_newton, relax_budget = (iopt[0], iopt[1], iopt[2], iopt[3],
                                                          iopt[4])
-    symmetric = int(law[3]) == 0
+    symmetric = int(law[3]) == 0        # potential forces: symmetric tangent, stored energy
     ndof = q_ref.shape[0]
     free = np.ones(ndof, np.bool_)
     for j in fixed:
@@ -379,9 +441,12 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     qn = np.empty(ndof)
     Dg = np.empty(ndof)
     q_old = np.empty(ndof)
+    q_pred = np.empty(ndof)
     n_pts = iopt[5]
     hist_q = np.empty((n_pts, ndof))
     hist_u = np.empty(n_pts)
+    hist_P = np.empty(n_pts)        # P and Pi_int of the branch's states (step control)
+    hist_I = np.empty(n_pts)
     # the tangent in symmetric storage for the potential forces (LDL^T, with a general band
     # for the LU fallback), in general storage otherwise
     nb = NSYM if symmetric else NROWS
@@ -390,17 +455,23 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     W = (np.empty(ndof), np.empty((ndof, nb)), np.empty(ndof), np.empty(ndof),
          np.empty(ndof, np.int64), np.empty((ndof, nb)),
          np.empty((ndof if symmetric else 1, NROWS)), workspace(model))
-    R, ab, rhs, trial = W[0], W[1], W[2], W[3]
+    R = W[0]
     n_rec = 0
     n_steps = 0
     n_snaps = 0
     n_newton = 0
     n_relax = 0
+    n_rejected = 0
+    n_failed = 0
+    failed_its = 0
     landing = -1
     n_shot = 0
-    work = 0.0
+    seg = 0
     u_detach = np.nan
     thresh = detach * contact_energy
+    e_tol = accuracy * contact_energy       # the energy-balance defect allowed per step
+    fold_tol = FOLD_SHARE * accuracy        # the fold's bracket, relative to u
+    prescribed0 = q_ref[PRESCRIBED]
 
     ok, it, e_int, e_adh, n_newton = _newton(q, model, law, fixed, free, tol, max_it,
                                              gap_min, n_newton, max_newton, W)
@@ -409,12 +480,26 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         counters[3] = n_newton
         return FAIL_START
     u = 0.0
-    n_rec, n_shot = _record(n_rec, n_shot, u, R[PRESCRIBED], e_int, e_adh, q, out_u, out_P,
+    E0 = e_int + e_adh
+    E = E0
+    P = R[PRESCRIBED]
+    released = 0.0          # energy released at the snaps so far
+    work = 0.0              # Pi_ext: from the state (potential) or the trapezoid rule
+    slope = np.nan          # dP/du of the last step (defect estimate, non-conservative)
+    out_W[0] = 0.0
+    out_seg[0] = 0
+    n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
                             out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
     hist_q[0, :] = q
     hist_u[0] = u
+    hist_P[0] = P
+    hist_I[0] = e_int
     n_hist = 1
+    P_scale = abs(P)
+    I_scale = e_int
     du = du_max
+    u_hi = np.inf           # the lift of the last failed step (the fold's bracket)
+    h_half = 0.5 * model[7].max() if model[7].shape[0] > 0 else 1.0   # rotation -> length
     status = RUNNING
     while status == RUNNING:
         if n_steps >= max_steps:
@@ -425,67 +510,109 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             break
         n_steps += 1
         u_new = u + du
-        # ---- predictor (PeelDriver._predict) ----
-        have = True
-        if extrapolate and n_hist >= 2:
-            for i in range(ndof):
-                qn[i] = 0.0
-            for a in range(n_hist):
-                w = 1.0
-                for b in range(n_hist):
-                    if b != a:
-                        w *= (u_new - hist_u[b]) / (hist_u[a] - hist_u[b])
-                for i in range(ndof):
-                    qn[i] += w * hist_q[a, i]
-        else:
+        n_used = n_hist
+        have, solved = _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model,
+                                law, fixed, gap_min, prescribed0, W)
+        if solved:
             n_newton += 1
             if n_newton > max_newton:
                 status = FAIL_NEWTON
                 break
-            have = _tangent_predictor(q, du, qn, model, law, fixed, gap_min, W)
-        if have:
-            qn[PRESCRIBED] = q_ref[PRESCRIBED] + u_new
-            if not _admissible(qn, model, law, gap_min):
-                for i in range(ndof):
-                    rhs[i] = qn[i] - q[i]
-                have = _guarded(q, rhs, qn, model, law, gap_min)
         ok = False
         if have:
+            q_pred[:] = qn
+            before = n_newton
             ok, it, e_int, e_adh, n_newton = _newton(qn, model, law, fixed, free, tol,
                                                      max_it, gap_min, n_newton, max_newton,
                                                      W)
             if n_newton > max_newton:
                 status = FAIL_NEWTON
                 break
+            if not ok:
+                n_failed += 1
+                failed_its += n_newton - before
         if ok:
-            P_prev = out_P[n_rec - 1]
+            P_new = R[PRESCRIBED]
+            E_new = e_int + e_adh
+            trap = 0.5 * du * (P + P_new)
+            if symmetric:
+                defect = abs(E_new - E - trap)
+            elif math.isfinite(slope):
+                # trapezoid error ~ du^3 |P''| / 12, P'' from the last two slopes
+                defect = du * du * abs((P_new - P) / du - slope) / 6.0
+            else:
+                defect = 0.0
+            ratio = defect / e_tol
+            if ratio > 1.0 and du > fold_tol * max(u, 1.0):
+                # too long for the accuracy asked (or a branch jumped over a snap): shorter
+                n_rejected += 1
+                du *= max(STEP_SHRINK_MIN, STEP_SAFETY * ratio ** (-1.0 / 3.0))
+                continue
+            # the curves P(u), Pi_int(u) resolved for their maxima: the miss of the parabola
+            # through the last three states (~ du^3 times the third derivative) against accuracy * their scale
+            if n_hist >= 3:
+                mP = abs(P_new - _parabola(hist_u, hist_P, n_hist, u_new))
+                mI = abs(e_int - _parabola(hist_u, hist_I, n_hist, u_new))
+                ratio = max(ratio, mP / (accuracy * P_scale), mI / (accuracy * I_scale))
+            slope = (P_new - P) / du
             q[:] = qn
             u = u_new
-            n_rec, n_shot = _record(n_rec, n_shot, u, R[PRESCRIBED], e_int, e_adh, q, out_u,
+            if symmetric:
+                work = E_new - E0 + released
+            else:
+                work += trap
+            P = P_new
+            E = E_new
+            out_W[n_rec] = work
+            out_seg[n_rec] = seg
+            n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u,
                                     out_P, out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
             if n_hist == n_pts:
                 for a in range(n_pts - 1):
                     hist_q[a, :] = hist_q[a + 1]
                     hist_u[a] = hist_u[a + 1]
+                    hist_P[a] = hist_P[a + 1]
+                    hist_I[a] = hist_I[a + 1]
                 n_hist = n_pts - 1
             hist_q[n_hist, :] = q
             hist_u[n_hist] = u
+            hist_P[n_hist] = P
+            hist_I[n_hist] = e_int
             n_hist += 1
-            work += 0.5 * du * (P_prev + R[PRESCRIBED])
+            if abs(P) > P_scale:
+                P_scale = abs(P)
+            if e_int > I_scale:
+                I_scale = e_int
             if abs(e_adh) < thresh:
                 status = DETACHED_GRADUAL
                 u_detach = u
                 break
-            if it <= easy:
-                du = min(du * growth, du_max)
+            f = STEP_SAFETY * ratio ** (-1.0 / 3.0) if ratio > 0.0 else growth
+            # ... and keep the predictor's miss near PREDICTOR_MISS, so that Newton needs one
+            # or two corrections: its error grows like du^(states used)
+            miss = 0.0
+            for i in range(ndof):
+                d = abs(qn[i] - q_pred[i]) if i % 3 != 2 else h_half * abs(qn[i] - q_pred[i])
+                if d > miss:
+                    miss = d
+            if extrapolate and n_used >= 2 and miss > 0.0:
+                f = min(f, STEP_SAFETY * (PREDICTOR_MISS / miss) ** (1.0 / n_used))
+            if it > easy:
+                f = min(f, 1.0)
+            du = min(du * max(STEP_SHRINK_MIN, min(f, growth)), du_max)
             continue
-        du *= 0.5
-        if du >= du_min:
-            continue
-        # ---- fold: relaxation at u + du_min (PeelDriver._relax) ----
-        u_snap = u + du_min
+        else:
+            # Newton failed: halve the step; the fold is reached when the step is below
+            # accuracy * max(u, 1), having failed there
+            u_hi = u_new
+            du *= 0.5
+            if du >= fold_tol * max(u, 1.0):
+                continue
+        # ---- fold: no equilibrium on this branch beyond u (bracket [u, u_hi]) ----
+        u_snap = u_hi if u_hi < np.inf else u + 2.0 * du
+        u_fold = 0.5 * (u + u_snap)
         qn[:] = q
-        qn[PRESCRIBED] = q_ref[PRESCRIBED] + u_snap
+        qn[PRESCRIBED] = prescribed0 + u_snap
         if symmetric:
             done, have_state, e_int, e_adh, n_newton, n_relax = _relax_descent(
                 qn, model, law, fixed, free, tol, gap_min, thresh, follow, relax_budget,
@@ -497,11 +624,16 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         if n_newton > max_newton:
             status = FAIL_NEWTON
             break
+        # the branch's work up to the fold (P held over the last sub-bracket)
+        work_fold = work + P * (u_fold - u)
         if have_state and abs(e_adh) < thresh:
             status = DETACHED_FOLD if done else DETACHED_FOLD_MOVING
-            u_detach = u_snap
+            u_detach = u_fold
+            work = work_fold
             if follow:
                 landing = n_rec
+                out_W[n_rec] = work
+                out_seg[n_rec] = seg + 1
                 n_rec, n_shot = _record(n_rec, n_shot, u_snap, R[PRESCRIBED], e_int, e_adh,
                                         qn, out_u, out_P, out_Ei, out_Ea, snap_u, out_snap,
                                         out_snap_u)
@@ -509,15 +641,31 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         if not done:
             status = FAIL_RELAX
             break
+        E_new = e_int + e_adh
+        # released: the stored energy carried to u_snap along the branch, less the landing's
+        rel = E + P * (u_snap - u) - E_new
+        out_rel_u[n_snaps] = u_fold
+        out_rel_E[n_snaps] = rel
         n_snaps += 1
+        released += rel
+        seg += 1
         q[:] = qn
         u = u_snap
-        n_rec, n_shot = _record(n_rec, n_shot, u, R[PRESCRIBED], e_int, e_adh, q, out_u, out_P,
+        P = R[PRESCRIBED]
+        E = E_new
+        work = E - E0 + released if symmetric else work_fold
+        slope = np.nan
+        out_W[n_rec] = work
+        out_seg[n_rec] = seg
+        n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
                                 out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
         hist_q[0, :] = q
         hist_u[0] = u
+        hist_P[0] = P
+        hist_I[0] = e_int
         n_hist = 1
         du = du_max
+        u_hi = np.inf
     counters[0] = n_rec
     counters[1] = n_steps
     counters[2] = n_snaps
@@ -525,6 +673,9 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     counters[4] = n_relax
     counters[5] = landing
     counters[6] = n_shot
+    counters[7] = n_rejected
+    counters[8] = n_failed
+    counters[9] = failed_its
     floats[0] = work
     floats[1] = u_detach
     return status
@@ -540,37 +691,109 @@ _REASONS = {
 }
 
 
-def run_fast(model, options, contact_energy, snapshot_u=()):
-    """Peel ``model`` (a :class:`StripModel`) with the compiled driver.
+@dataclass
+class PathRecord:
+    """Everything the driver records (arrays over the equilibrium states, and counters).
 
-    Returns a :class:`peelshape.solve.path.PathRecord`, like ``PeelDriver.run``.
+    ``work[i]`` is Pi_ext up to state i, ``branch[i]`` the number of snaps before it;
+    ``snaps`` lists ``(u, released energy)`` per partial snap.
     """
+
+    u: np.ndarray
+    peel_force: np.ndarray
+    internal_energy: np.ndarray
+    adhesion_energy: np.ndarray
+    work: np.ndarray
+    branch: np.ndarray
+    snapshots: list
+    snaps: list = field(default_factory=list)
+    status: str = "running"
+    reason: str = ""
+    u_detach: float = float("nan")
+    n_steps: int = 0
+    n_snaps: int = 0
+    n_newton: int = 0
+    n_relax: int = 0
+    n_rejected: int = 0
+    n_failed: int = 0           # steps whose Newton solve failed (halved) ...
+    n_failed_newton: int = 0    # ... and the iterations they cost
+    external_work: float = 0.0
+    max_internal_energy: float = 0.0
+    max_peel_force: float = 0.0
+    landing: int | None = None      # index of the state the final snap landed in
+
+
+def refined_maximum(u, v, branch, keep):
+    """Largest value of ``v`` over the states ``keep`` (indices), refined by the parabola
+    through the sampled maximum and its two neighbours when they lie on the same branch (an
+    interior maximum); the sampled value otherwise (a maximum at a branch end, e.g. the fold).
+    """
+    keep = np.asarray(keep)
+    if keep.size == 0:
+        return 0.0
+    k = int(keep[np.argmax(v[keep])])
+    best = float(v[k])
+    if 0 < k < len(v) - 1 and k - 1 in keep and k + 1 in keep \
+            and branch[k - 1] == branch[k] == branch[k + 1]:
+        x0, x1, x2 = u[k - 1] - u[k], 0.0, u[k + 1] - u[k]
+        y0, y1, y2 = v[k - 1], v[k], v[k + 1]
+        # Newton form of the parabola through the three points, its vertex
+        d01 = (y1 - y0) / (x1 - x0)
+        d12 = (y2 - y1) / (x2 - x1)
+        c2 = (d12 - d01) / (x2 - x0)
+        if c2 < 0.0:
+            c1 = d01 - c2 * (x0 + x1)       # p(x) = y1 + c1 x + c2 x^2 (x1 = 0)
+            xv = -c1 / (2.0 * c2)
+            if x0 <= xv <= x2:
+                best = max(best, float(y1 + c1 * xv + c2 * xv * xv))
+    return best
+
+
+def path_maxima(rec):
+    """``(Pi_int^max, P_max)`` over the equilibrium states of a record, excluding the state
+    the final snap lands in, each refined by :func:`refined_maximum`."""
+    keep = [i for i in range(len(rec.u)) if i != rec.landing]
+    return (refined_maximum(rec.u, rec.internal_energy, rec.branch, keep),
+            refined_maximum(rec.u, rec.peel_force, rec.branch, keep))
+
+
+def run_peel(model, options, contact_energy, snapshot_u=()):
+    """Peel ``model`` (a :class:`peelshape.fem.model.StripModel`) with the options of a
+    :class:`peelshape.simulate.Solver`.  Returns a :class:`PathRecord`."""
     from ..fem.fast import law_parameters, model_arrays
 
     arrays = model_arrays(model)
     law = law_parameters(model)
     fixed = np.array([0, 1] if options.end_rotation == "free" else [0, 1, 2], np.int64)
-    fopt = np.array([options.du_max, options.du_min, options.growth, options.tolerance,
-                     options.gap_guard * model.r_eq, options.u_max, options.detach_fraction,
+    tol = options.tolerance * model.force_scale
+    fopt = np.array([options.du_max, options.growth, tol, options.gap_guard * model.r_eq,
+                     options.u_max, options.detach_fraction,
                      float(options.predictor == "extrapolate"),
-                     float(options.follow_final_snap)])
+                     float(options.follow_final_snap), options.accuracy])
     iopt = np.array([options.easy_iterations, options.max_iterations, options.max_steps,
                      options.max_newton, options.relax_iterations,
                      options.extrapolation_points], np.int64)
     snaps = np.array(sorted(float(s) for s in snapshot_u), float)
     n_max = options.max_steps + 2
-    out = [np.zeros(n_max) for _ in range(4)]
+    out = [np.zeros(n_max) for _ in range(5)]
+    out_seg = np.zeros(n_max, np.int64)
     out_snap = np.zeros((snaps.size, model.ndof))
     out_snap_u = np.zeros(snaps.size)
-    counters = np.zeros(7, np.int64)
+    out_rel = [np.zeros(n_max) for _ in range(2)]
+    counters = np.zeros(10, np.int64)
     floats = np.zeros(2)
     status = _peel(model.q_ref.copy(), arrays, law, fixed, fopt, iopt, float(contact_energy),
-                   snaps, out[0], out[1], out[2], out[3], out_snap, out_snap_u, counters,
-                   floats)
+                   snaps, out[0], out[1], out[2], out[3], out[4], out_seg, out_snap,
+                   out_snap_u, out_rel[0], out_rel[1], counters, floats)
     n = int(counters[0])
-    rec = PathRecord(list(out[0][:n]), list(out[1][:n]), list(out[2][:n]), list(out[3][:n]),
-                     [(float(out_snap_u[j]), out_snap[j].copy()) for j in range(counters[6])])
+    n_snaps = int(counters[2])
+    rec = PathRecord(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(),
+                     out[3][:n].copy(), out[4][:n].copy(), out_seg[:n].copy(),
+                     [(float(out_snap_u[j]), out_snap[j].copy()) for j in range(counters[6])],
+                     [(float(out_rel[0][j]), float(out_rel[1][j])) for j in range(n_snaps)])
     rec.n_steps, rec.n_snaps, rec.n_newton, rec.n_relax = (int(c) for c in counters[1:5])
+    rec.n_rejected = int(counters[7])
+    rec.n_failed, rec.n_failed_newton = int(counters[8]), int(counters[9])
     rec.external_work = float(floats[0])
     if status in (DETACHED_FOLD, DETACHED_FOLD_MOVING, DETACHED_GRADUAL):
         rec.status = "detached"
