@@ -445,3 +445,7 @@ def apply_dirichlet(ab, fixed):
         ab[BANDWIDTH + j - cols, cols] = 0.0
         ab[BANDWIDTH, j] = 1.0
     return ab
+
+
+# the closed forms the package keeps (re-exported so that tests use one namespace)
+from peelshape.physics.adhesion import equilibrium_gap, work_of_adhesion  # noqa: E402,F401

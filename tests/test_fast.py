@@ -1,11 +1,13 @@
-"""The compiled fast path against the plain numpy path (same physics, same answers)."""
+"""The compiled kernels against the numpy oracle (tests/oracle.py) and finite differences; the
+band solvers; the peel against tightly converged runs of the same model."""
 
 import numpy as np
 import pytest
 
 from peelshape import PeelSetup, Strip, simulate
 from peelshape.fem import fast
-from peelshape.fem.model import BANDWIDTH, StripModel, band_to_dense
+from oracle import BANDWIDTH, band_to_dense, evaluate
+from peelshape.fem.model import StripModel
 from peelshape.studies.benchmark import benchmark_setup
 
 L = 200.0
@@ -38,7 +40,7 @@ def test_residual_and_tangent_match_the_plain_path(law, mode):
         q[0::3] += rng.normal(0, 0.2, model.n_nodes)
         q[1::3] += rng.uniform(0.0, 4.0, model.n_nodes)
         q[2::3] += rng.normal(0, 0.05, model.n_nodes)
-        e_int, e_adh, R_ref, ab_ref = model.evaluate(q)
+        e_int, e_adh, R_ref, ab_ref = evaluate(model, q)
         f_int, f_adh = fast.assemble(q, arrays, params, True, R, ab, K4)
         assert f_int == pytest.approx(e_int, rel=1e-12)
         assert f_adh == pytest.approx(e_adh, rel=1e-12, abs=1e-14)
@@ -71,7 +73,7 @@ def test_near_horizontal_sections_take_the_series_branch(mode):
     y = 0.5 * (q[1::3][:-1] + q[1::3][1:])
     c = np.cos(0.5 * (q[2::3][:-1] + q[2::3][1:]))
     assert np.any(np.abs(25.0 * c) < 1e-2 * y)        # the branch is taken somewhere
-    e_int, e_adh, R_ref, ab_ref = model.evaluate(q)
+    e_int, e_adh, R_ref, ab_ref = evaluate(model, q)
     f_int, f_adh = fast.assemble(q, arrays, params, True, R, ab, work)
     assert f_adh == pytest.approx(e_adh, rel=1e-12)
     np.testing.assert_allclose(R, R_ref, rtol=1e-10, atol=1e-11 * np.abs(R_ref).max())
@@ -120,7 +122,7 @@ def test_symmetric_storage_holds_the_lower_band_bit_for_bit(law):
 def test_indefinite_symmetric_tangent_falls_back_to_lu():
     """_factor in symmetric storage: LDL^T on a positive definite matrix (kind 1), and on an
     indefinite one the pivoted LU of the rebuilt general band (kind 3); both solve."""
-    from peelshape.solve import fast as driver
+    from peelshape.solve import driver
     rng = np.random.default_rng(9)
     n = 50
     for shift, kind in ((8.0, 1), (-0.3, 3)):
@@ -174,32 +176,14 @@ def test_band_solvers(symmetric):
         np.testing.assert_allclose(x, x_ref, rtol=1e-10, atol=1e-12)
 
 
-@pytest.mark.parametrize("shape", [("III", "III"), ("V", "I"), ("I", "I")])
-def test_fast_peel_gives_the_plain_answers(shape):
-    setup = benchmark_setup(*shape)[0]
-    plain = simulate(setup.with_options(backend="numpy"))
-    quick = simulate(setup.with_options(backend="numba"))
-    assert quick.status == plain.status == "detached"
-    for name in ("external_work", "max_internal_energy", "contact_energy", "u_detach",
-                 "max_peel_force"):
-        assert getattr(quick, name) == pytest.approx(getattr(plain, name), rel=2e-3), name
-    # the same algorithm: same path, to round-off
-    assert quick.n_steps == plain.n_steps
-    assert quick.external_work == pytest.approx(plain.external_work, rel=1e-9)
-
-
 @pytest.mark.parametrize("points", [2, 3, 8])
 def test_extrapolation_orders_agree(points):
-    """Every order of the extrapolating predictor: fast and plain take the same path, and
-    the answer does not depend on the order beyond the Newton tolerance."""
-    setup = PeelSetup(Strip.uniform()).with_options(extrapolation_points=points)
-    plain = simulate(setup.with_options(backend="numpy"))
-    quick = simulate(setup)
+    """Every order of the extrapolating predictor gives the answer of the default order
+    within the accuracy (the steps differ, the states are equilibria all the same)."""
+    quick = simulate(PeelSetup(Strip.uniform()).with_options(extrapolation_points=points))
     default = simulate(PeelSetup(Strip.uniform()))
-    assert (quick.n_steps, quick.n_newton) == (plain.n_steps, plain.n_newton)
-    assert quick.external_work == pytest.approx(plain.external_work, rel=1e-9)
-    assert quick.external_work == pytest.approx(default.external_work, rel=1e-6)
-    assert quick.max_internal_energy == pytest.approx(default.max_internal_energy, rel=1e-6)
+    for name in ("external_work", "max_internal_energy", "u_detach", "max_peel_force"):
+        assert getattr(quick, name) == pytest.approx(getattr(default, name), rel=5e-4), name
 
 
 @pytest.mark.parametrize("bad", [1, 9, 2.5, True])
@@ -209,11 +193,12 @@ def test_extrapolation_points_out_of_range(bad):
 
 
 def test_fast_budgets_and_snapshots():
-    s = PeelSetup(Strip.uniform(), backend="numba", snapshot_u=(10.0, 30.0))
+    s = PeelSetup(Strip.uniform(), snapshot_u=(10.0, 30.0))
     r = simulate(s)
-    assert [round(x.u) for x in r.snapshots] == [10, 30]
-    plain = simulate(s.with_options(backend="numpy"))
-    np.testing.assert_allclose(r.snapshots[1].axis, plain.snapshots[1].axis, atol=1e-8)
+    # the first equilibrium at or beyond each lift
+    assert [x.u >= u for x, u in zip(r.snapshots, (10.0, 30.0))] == [True, True]
+    for x in r.snapshots:
+        assert x.u in set(r.u)
     f = simulate(s.with_options(u_max=10.0))
     assert f.status == "failed" and "u_max" in f.reason
     f = simulate(s.with_options(max_newton=100))
@@ -231,3 +216,126 @@ def test_vectorised_sincos_is_within_one_ulp_of_libm():
         ulp = np.spacing(np.maximum(np.abs(ref), 1e-300))
         assert np.all(np.abs(got - ref) <= np.maximum(ulp, 1.2e-16)), np.abs(got - ref).max()
     assert np.mean(c == np.cos(t)) > 0.8
+
+
+def _peel_states(law, mode, us, cutoff=8.0):
+    """Real peel states of a thin uniform strip (H 8, W 150) at the lifts ``us`` (its own
+    path for each law and force mode): large rotations near the lifted end, parts beyond
+    the adhesion cut-off and in its fade window."""
+    setup = PeelSetup(Strip.uniform(height=8.0), snapshot_u=us).with_options(
+        section_law=law, contact_forces=mode, cutoff=cutoff, contact_length=150.0)
+    r = simulate(setup)
+    from peelshape.simulate import build_model
+    model = build_model(setup)
+    states = []
+    for sn in r.snapshots:
+        q = np.empty(model.ndof)
+        q[0::3], q[1::3], q[2::3] = sn.axis[:, 0], sn.axis[:, 1], sn.rotation
+        states.append(q)
+    return model, states
+
+
+@pytest.mark.parametrize("law, mode", [("exact", "potential"), ("exact", "no_moment"),
+                                       ("exact", "lever_arm"), ("thick", "potential"),
+                                       ("thick", "lever_arm")])
+def test_tangent_against_finite_differences_at_peel_states(law, mode):
+    """The compiled tangent is the derivative of the compiled residual (central differences,
+    every dof) at states of a real peel: rotations up to 1.3 rad, adhesion points in contact,
+    in the fade window [cutoff/2, cutoff] = [4, 8] and beyond it."""
+    model, states = _peel_states(law, mode, (40.0, 100.0))
+    arrays, params = fast.model_arrays(model), fast.law_parameters(model)
+    n = model.ndof
+    work = fast.workspace(arrays)
+    R, Rp, Rm = np.empty(n), np.empty(n), np.empty(n)
+    ab = np.empty((n, fast.NROWS))
+    scratch = np.empty((n, fast.NROWS))
+    pts = model.points
+    seen = np.zeros(3, bool)
+    for q in states:
+        y = pts.shape[:, 0] * q[3 * pts.element + 1] + pts.shape[:, 1] * q[3 * pts.element + 4]
+        d = y - 0.5 * pts.H
+        seen |= [np.any(d < 1.0), np.any((d > 4.0) & (d < 8.0)), np.any(d > 8.0)]
+        fast.assemble(q, arrays, params, True, R, ab, work)
+        K = _fast_dense(ab)
+        h = 1e-6
+        K_fd = np.zeros((n, n))
+        for j in range(n):
+            qp, qm = q.copy(), q.copy()
+            qp[j] += h
+            qm[j] -= h
+            fast.assemble(qp, arrays, params, False, Rp, scratch, work)
+            fast.assemble(qm, arrays, params, False, Rm, scratch, work)
+            K_fd[:, j] = (Rp - Rm) / (2 * h)
+        err = np.abs(K - K_fd).max() / np.abs(K_fd).max()
+        assert err < 1e-7, err
+        # columns of the adhesive dofs alone (where the law is stiff): the same, relatively
+        cols = np.unique(3 * pts.element[d < 1.0] + 1)
+        sub = np.abs(K[:, cols] - K_fd[:, cols]).max() / np.abs(K_fd[:, cols]).max()
+        assert sub < 1e-6, sub
+        if mode == "potential":
+            assert np.abs(K - K.T).max() <= 1e-12 * np.abs(K).max()
+    assert np.abs(states[-1][2::3]).max() > 1.0                 # large rotations
+    assert seen.all(), seen          # in contact, in the fade window, beyond the cut-off
+
+
+def test_callable_strip_needs_no_second_compile():
+    """A strip given by functions peels with the kernels compiled for nodal strips (its
+    arrays are writable C copies: read-only views made numba specialise every kernel)."""
+    from peelshape.solve import driver
+    simulate(PeelSetup(Strip.uniform()).with_options(n_elements=40))
+    before = {k: len(f.signatures) for k, f in vars(driver).items()
+              if hasattr(f, "signatures")}
+    simulate(PeelSetup(Strip(lambda S: np.broadcast_to(25.0, np.shape(S)),
+                             lambda S: np.broadcast_to(150.0, np.shape(S)))).with_options(
+        n_elements=40))
+    after = {k: len(f.signatures) for k, f in vars(driver).items() if hasattr(f, "signatures")}
+    assert after == before
+
+
+CACHE_PROBE = """
+import json, sys
+from peelshape import PeelSetup, Strip, simulate
+r = simulate(PeelSetup(Strip.uniform()).with_options(n_elements=40))
+print(json.dumps([r.external_work, r.n_newton]))
+"""
+
+
+@pytest.mark.slow
+def test_an_edited_constant_changes_the_next_result(tmp_path):
+    """The compiled cache is keyed on the content of every compiled file: a constant edited
+    in a copy of the package (one the driver imports from the kernels' module) changes the
+    next peel's result without deleting any cache by hand."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import peelshape
+    src = Path(peelshape.__file__).parent
+    pkg = tmp_path / "peelshape"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    import os
+    env = {**os.environ, **env}
+    env.pop("NUMBA_CACHE_DIR", None)
+
+    def peel():
+        out = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, capture_output=True,
+                             text=True, timeout=600, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    first = peel()
+    assert peel() == first                    # cached: the same answer
+    fast_py = pkg / "fem" / "fast.py"
+    text = fast_py.read_text()
+    assert "_SERIES_SWITCH = 1e-2" in text
+    fast_py.write_text(text.replace("_SERIES_SWITCH = 1e-2", "_SERIES_SWITCH = 0.5"))
+    drv = pkg / "solve" / "driver.py"
+    t = drv.read_text()
+    assert "PREDICTOR_MISS = 0.02" in t
+    drv.write_text(t.replace("PREDICTOR_MISS = 0.02", "PREDICTOR_MISS = 0.002"))
+    second = peel()
+    assert second[1] != first[1]              # other steps: the new constant is in force
+    assert not any(p.name.endswith(".nbi") and p.stat().st_size == 0
+                   for p in pkg.rglob("*"))

@@ -1,12 +1,18 @@
-"""FE layer: assembled residual and tangent, reference state, a closed-form beam problem."""
+"""FE layer: the oracle model's assembled residual and tangent against finite differences,
+the reference state, a closed-form beam problem."""
 
 import numpy as np
 import pytest
 
-from peelshape.fem.model import (StripModel, apply_dirichlet, band_matvec, band_to_dense,
-                                 reference_axis)
-from peelshape.physics import adhesion as vdw
-from peelshape.solve.path import solve_band_scipy
+from scipy.linalg import solve_banded
+
+import oracle as vdw
+from oracle import BANDWIDTH, apply_dirichlet, band_matvec, band_to_dense, evaluate
+from peelshape.fem.model import StripModel, reference_axis
+
+
+def solve_band_scipy(ab, rhs):
+    return solve_banded((BANDWIDTH, BANDWIDTH), ab, rhs)
 
 L = 200.0
 H_OF = lambda S: 25.0 + 0.05 * (S - 100.0)
@@ -34,7 +40,7 @@ def _fd_tangent(model, q, h=1e-6):
     for j in range(model.ndof):
         dq = np.zeros(model.ndof)
         dq[j] = h
-        a, b = model.evaluate(q + dq, False), model.evaluate(q - dq, False)
+        a, b = evaluate(model, q + dq, False), evaluate(model, q - dq, False)
         K[:, j] = (a[2] - b[2]) / (2 * h)
         grad[j] = (a[0] + a[1] - b[0] - b[1]) / (2 * h)
     return K, grad
@@ -49,7 +55,7 @@ def test_assembled_tangent_matches_finite_differences(law, mode, E):
     model = _model(E=E, section_law=law, contact_forces=mode)
     for _ in range(2):
         q = _random_state(model, rng)
-        e_int, e_adh, R, ab = model.evaluate(q)
+        e_int, e_adh, R, ab = evaluate(model, q)
         K_fd, grad = _fd_tangent(model, q)
         K = band_to_dense(ab)
         assert np.abs(K - K_fd).max() <= 1e-6 * np.abs(K_fd).max()
@@ -75,7 +81,7 @@ def test_reference_state():
     np.testing.assert_allclose(np.hypot(np.diff(X), np.diff(Y)), model.length, rtol=1e-14)
     assert X[-1] < L
     # thick law: zero force and zero moment there
-    _, e_adh, R, _ = model.evaluate(model.q_ref)
+    _, e_adh, R, _ = evaluate(model, model.q_ref)
     # round-off of p(r_eq) ~ 0 times W: far below the Newton tolerance 1e-7
     assert np.abs(R).max() < 1e-10
     w = vdw.work_of_adhesion(0.05, 0.4)
@@ -88,7 +94,7 @@ def test_exact_law_reference_residual():
     H, W = 25.0, 150.0
     model = StripModel(np.linspace(0, L, 41), lambda S: np.full_like(S, H),
                        lambda S: np.full_like(S, W), contact_start=100.0)
-    _, _, R, _ = model.evaluate(model.q_ref)
+    _, _, R, _ = evaluate(model, model.q_ref)
     p_far = vdw.pressure_derivatives(np.array([model.r_eq + H]), 0.05, 0.4, 0)[0][0]
     assert -W * p_far == pytest.approx(2.5e-5, rel=0.05)       # docs/model.md §2
     # total vertical force on the strip, -sum(R_y), equals the closed form over L_c = 100
@@ -114,7 +120,7 @@ def _cantilever_tip(n_el, M_frac=1.0):
     for lam in np.linspace(0, 1, 21)[1:]:
         f_ext[-1] = lam * M
         for _ in range(30):
-            _, _, R, ab = model.evaluate(q)
+            _, _, R, ab = evaluate(model, q)
             r = R - f_ext
             r[fixed] = 0.0
             if np.abs(r).max() < 1e-11:

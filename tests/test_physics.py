@@ -1,9 +1,11 @@
-"""Pointwise physics: the van der Waals law, section potentials, beam element terms."""
+"""Pointwise physics of the numpy oracle (tests/oracle.py): the van der Waals law, section
+potentials, beam element terms, against finite differences and closed forms.  The compiled
+kernels are checked against this oracle in test_fast.py."""
 
 import numpy as np
 import pytest
 
-from peelshape.physics import adhesion as vdw
+import oracle as vdw
 from peelshape.physics import beam
 
 AH, R0 = 0.05, 0.4
@@ -145,13 +147,13 @@ def test_beam_element_derivatives():
     ref = rng.normal(0, 0.01, (n, 3))
     qe = rng.normal(0, 0.2, (n, 6))
     qe[:, 3] += length
-    e, f, K = beam.element_terms(qe, length, D, ref)
+    e, f, K = vdw.element_terms(qe, length, D, ref)
     h = 1e-6
     for j in range(6):
         dq = np.zeros((n, 6))
         dq[:, j] = h
-        ep, fp, _ = beam.element_terms(qe + dq, length, D, ref)
-        em, fm, _ = beam.element_terms(qe - dq, length, D, ref)
+        ep, fp, _ = vdw.element_terms(qe + dq, length, D, ref)
+        em, fm, _ = vdw.element_terms(qe - dq, length, D, ref)
         np.testing.assert_allclose(f[:, j], (ep - em) / (2 * h), rtol=1e-6,
                                    atol=1e-7 * np.abs(f).max())
         np.testing.assert_allclose(K[:, :, j], (fp - fm) / (2 * h), rtol=1e-6,

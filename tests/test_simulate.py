@@ -47,20 +47,41 @@ def test_following_the_final_snap_to_rest(reference):
     assert r.status == "detached"
     assert abs(r.adhesion_energy[-1]) < 0.05 * r.contact_energy
     assert abs(r.peel_force[-1]) < 0.2
-    assert r.u[-1] == r.u_detach
+    # it lands at the upper end of the fold's bracket, u_inf is the bracket's middle
+    assert r.u_detach < r.u[-1] <= r.u_detach + 0.1 * 1e-3 * r.u_detach
     for name in ("external_work", "max_internal_energy", "u_detach", "max_peel_force"):
         assert getattr(r, name) == getattr(reference, name), name
 
 
-def test_energy_balance_along_the_path(reference):
-    """``potential`` is conservative: Pi_ext(u) = Pi_int(u) + Pi_adh(u) - Pi_adh(0)."""
-    r = reference
-    u, P = r.u, r.peel_force                      # the equilibrium branch up to the fold
-    work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(u) * (P[1:] + P[:-1]))])
-    stored = r.internal_energy + r.adhesion_energy - r.adhesion_energy[0]
-    # trapezoid error ~ du^2/12 int |P''|: well below 1e-3 of the total work
-    assert np.abs(work - stored).max() < 1e-3 * r.external_work
-    assert work[-1] == pytest.approx(r.external_work, rel=1e-12)
+def _balance_defect(r):
+    """Largest |trapezoid integral of P du - Pi_ext from the state| over the states, relative
+    to the total work (a jump at fixed u does no work: the branches are integrated apart)."""
+    u, P, branch = r.u, r.peel_force, np.asarray([0] + [0] * (len(r.u) - 1))
+    steps = 0.5 * np.diff(u) * (P[1:] + P[:-1])
+    same = np.diff(u) > 0                          # a snap's landing is at the same u
+    work = np.concatenate([[0.0], np.cumsum(np.where(same, steps, 0.0))])
+    # Pi_ext from the state: Pi_int + Pi_adh - (its value at u = 0) + released at snaps
+    released = np.zeros(len(u))
+    for us, e in r.snaps:
+        released[u > us] += e
+    stored = r.internal_energy + r.adhesion_energy - (r.internal_energy[0]
+                                                      + r.adhesion_energy[0]) + released
+    np.testing.assert_allclose(stored, r.work, rtol=1e-12, atol=1e-9)
+    return np.abs(work - r.work).max() / r.external_work
+
+
+@pytest.mark.parametrize("shape", [("III", "III"), ("V", "I"), ("I", "V")])
+def test_energy_balance_per_state(shape):
+    """``potential`` is conservative: at every equilibrium state the external work is the
+    stored energy's change plus what earlier snaps released.  On a fine path (du_max 0.02:
+    trapezoid error ~ 1e-7 of the work) the integral of P du must agree with the engine's
+    state energies to 1e-5 of the work, which a 0.01 % error would break."""
+    setup = benchmark_setup(*shape)[0].with_options(du_max=0.02, accuracy=1e-6)
+    r = simulate(setup)
+    assert r.status == "detached"
+    assert _balance_defect(r) < 1e-5
+    # Pi_ext^inf: the last state's work plus P held over the half bracket of the fold
+    assert r.external_work == pytest.approx(r.work[-1], rel=1e-4)
 
 
 def test_snapshots(reference):
@@ -74,18 +95,56 @@ def test_snapshots(reference):
     assert s[1].lower_surface[-1, 1] < 0.5
 
 
+RESULTS = ("external_work", "max_internal_energy", "u_detach", "max_peel_force")
+
+
+@pytest.mark.parametrize("shape", [("III", "III"), ("V", "I"), ("I", "I")])
+def test_default_accuracy_against_a_tightly_converged_peel(shape):
+    """At the default accuracy every result is within 0.05 % of a tightly converged peel of
+    the same model (accuracy 1e-6, du_max 0.05), and a larger step cap changes nothing: the
+    accuracy drives the steps (du_max 1000 once gave Pi_ext 84 % low)."""
+    setup = benchmark_setup(*shape)[0]
+    base = simulate(setup)
+    tight = simulate(setup.with_options(accuracy=1e-6, du_max=0.05))
+    capped = simulate(setup.with_options(du_max=1000.0))
+    for r in (base, tight, capped):
+        assert r.status == "detached", r.reason
+    for name in RESULTS:
+        assert getattr(base, name) == pytest.approx(getattr(tight, name), rel=5e-4), name
+        assert getattr(capped, name) == pytest.approx(getattr(tight, name), rel=5e-4), name
+    # the fold is bracketed to a tenth of accuracy * u (docs/model.md §6)
+    assert abs(base.u_detach - tight.u_detach) <= 0.1 * 1e-3 * tight.u_detach + 1e-4
+
+
 @pytest.mark.parametrize("shape", [("III", "III"), ("V", "I")])
-def test_mesh_and_step_convergence(shape):
-    """Pi_ext^inf and Pi_int^max move by < 0.5 % from 200 to 400 elements and from
-    du_max = 0.1 to 0.05 (docs/model.md §2 default accuracy)."""
-    base_setup = benchmark_setup(*shape)[0]
-    base = simulate(base_setup)
-    fine = simulate(base_setup.with_options(n_elements=400))
-    small = simulate(base_setup.with_options(du_max=0.05))
-    for other in (fine, small):
-        assert other.status == "detached"
-        assert other.external_work == pytest.approx(base.external_work, rel=5e-3)
-        assert other.max_internal_energy == pytest.approx(base.max_internal_energy, rel=5e-3)
+def test_mesh_and_tolerance_convergence(shape):
+    """Pi_ext^inf, Pi_int^max, u_inf: the accuracy halved moves them by < 0.05 %, the FE mesh
+    doubled (200 -> 400 elements) by < 0.5 %, and the changes from one mesh doubling to the
+    next (100 -> 800) fall at an order between 1.1 and 3 (measured 1.3 to 2.1: the moving peel
+    front keeps them from the clean h^2 of the beam alone)."""
+    setup = benchmark_setup(*shape)[0]
+    base = simulate(setup)
+    half = simulate(setup.with_options(accuracy=5e-4))
+    meshes = [simulate(setup.with_options(n_elements=n)) for n in (100, 200, 400, 800)]
+    for name in ("external_work", "max_internal_energy", "u_detach"):
+        assert getattr(half, name) == pytest.approx(getattr(base, name), rel=5e-4), name
+        v = np.array([getattr(r, name) for r in meshes])
+        assert v[2] == pytest.approx(v[1], rel=5e-3), name
+        d = np.abs(np.diff(v))
+        order = np.polyfit(np.log([1.0, 0.5, 0.25]), np.log(d), 1)[0]   # d ~ h^order
+        assert 1.1 < order < 3.0, (name, v)
+
+
+def test_a_strip_scaled_in_width_peels_alike():
+    """Every energy scales with W at fixed H: a reference strip 1e6 wide (Newton's test is
+    relative to the force scale w_adh W) gives the reference's results times W / 150."""
+    ref = simulate(PeelSetup(Strip.uniform()))
+    wide = simulate(PeelSetup(Strip.uniform(width=1e6)))
+    assert wide.status == "detached", wide.reason
+    k = 1e6 / 150.0
+    assert wide.external_work / k == pytest.approx(ref.external_work, rel=1e-5)
+    assert wide.max_internal_energy / k == pytest.approx(ref.max_internal_energy, rel=1e-5)
+    assert wide.u_detach == pytest.approx(ref.u_detach, rel=1e-5)
 
 
 def test_budgets_end_in_failed_status_not_exceptions():
@@ -123,7 +182,10 @@ def test_clamped_end_is_an_option():
     (lambda: Solver(du_max=float("nan")), "du_max"),
     (lambda: Solver(end_rotation="fixed"), "end_rotation"),
     (lambda: PeelSetup(Strip.uniform()).with_options(n_elemnts=10), "n_elemnts"),
-    (lambda: PeelSetup(Strip.uniform(), backend="gpu"), "backend"),
+    (lambda: Solver(accuracy=0.0), "solver.accuracy"),
+    (lambda: Solver(accuracy=0.5), "solver.accuracy"),
+    (lambda: PeelSetup.from_dict({"strip": {"height": [25, 25], "width": [150, 150]},
+                                  "backend": "numpy"}), "backend"),
 ])
 def test_bad_input_names_the_field(make, field):
     with pytest.raises(ValueError, match=field):
@@ -153,7 +215,7 @@ def test_setup_from_dict_with_units():
     np.testing.assert_allclose(s.strip.width, (150.0, 150.0), rtol=1e-14)
     assert s.adhesion.hamaker == pytest.approx(0.05, rel=1e-12)
     assert s.contact_length == pytest.approx(100.0)
-    assert s.solver.du_min == pytest.approx(0.1 / 64)
+    assert s.solver.du_max == pytest.approx(0.1)
     with pytest.raises(ValueError, match="adhesion.hamaker"):
         PeelSetup.from_dict({"strip": {"height": [25, 25], "width": [150, 150]},
                              "adhesion": {"hamaker": "1e-19 m"}})
