@@ -303,8 +303,8 @@ print(json.dumps([r.external_work, r.n_newton]))
 @pytest.mark.slow
 def test_an_edited_constant_changes_the_next_result(tmp_path):
     """The compiled cache is keyed on the content of every compiled file: a constant edited
-    in a copy of the package (one the driver imports from the kernels' module) changes the
-    next peel's result without deleting any cache by hand."""
+    in the kernels' module of a copy of the package changes the next peel's result, driver
+    included, without deleting any cache by hand."""
     import json
     import shutil
     import subprocess
@@ -327,15 +327,14 @@ def test_an_edited_constant_changes_the_next_result(tmp_path):
 
     first = peel()
     assert peel() == first                    # cached: the same answer
+    # only the kernels' module changes: the driver, compiled from solve/driver.py and
+    # cached under numba's own key for that file, inlines them (numba alone would load the
+    # stale driver here)
     fast_py = pkg / "fem" / "fast.py"
     text = fast_py.read_text()
     assert "_SERIES_SWITCH = 1e-2" in text
-    fast_py.write_text(text.replace("_SERIES_SWITCH = 1e-2", "_SERIES_SWITCH = 0.5"))
-    drv = pkg / "solve" / "driver.py"
-    t = drv.read_text()
-    assert "PREDICTOR_MISS = 0.02" in t
-    drv.write_text(t.replace("PREDICTOR_MISS = 0.02", "PREDICTOR_MISS = 0.002"))
+    fast_py.write_text(text.replace("_SERIES_SWITCH = 1e-2", "_SERIES_SWITCH = 1e3"))
     second = peel()
-    assert second[1] != first[1]              # other steps: the new constant is in force
+    assert second != first                    # the series everywhere: another answer
     assert not any(p.name.endswith(".nbi") and p.stat().st_size == 0
                    for p in pkg.rglob("*"))
