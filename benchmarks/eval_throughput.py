@@ -8,10 +8,8 @@ second for each, and the parallel efficiency ``evals/s(2) / (2 evals/s(1))``. Th
 peel (in ``__init__``) and the worker start-up (spawn, imports, numba compilation or cache
 load: one warm-up peel per worker) are not timed. The two runs must give identical F.
 
-    python benchmarks/eval_throughput.py [--backend numba] [--n 120]
-    python benchmarks/eval_throughput.py --n 4 --n-el-opt 10 --du-max 1.0   # quick check
-
-``--backend`` defaults to "numba" and falls back to "numpy" if the simulator rejects it.
+    python benchmarks/eval_throughput.py [--n 120] [--accuracy 1e-3]
+    python benchmarks/eval_throughput.py --n 4 --n-el-opt 10 --accuracy 1e-2   # quick check
 """
 
 from __future__ import annotations
@@ -27,20 +25,9 @@ from peelshape.geometry import DesignSpace
 from peelshape.operators import PaperSampling
 from peelshape.problems import WeightedPeelProblem
 from peelshape.problems.peel import peel_design
-from peelshape.simulate import PeelSetup, Strip
 
 #: Size of the fixed design batch (``--n`` takes its first designs).
 BATCH = 120
-
-
-def available_backend(requested):
-    """``requested`` if PeelSetup accepts it, else "numpy" (with a note)."""
-    try:
-        PeelSetup(Strip.uniform(), backend=requested)
-        return requested
-    except ValueError as err:
-        print(f"backend {requested!r} rejected ({err}); using 'numpy'")
-        return "numpy"
 
 
 def design_batch(problem, n):
@@ -52,7 +39,7 @@ def design_batch(problem, n):
 def throughput(problem, X, n_workers):
     """``(evals/s, F)`` of one ``problem.evaluate(X)`` with ``n_workers`` processes."""
     with ProcessRunner(n_workers) as runner:
-        # start the workers and load the backend in each, untimed
+        # start the workers and load the compiled kernels in each, untimed
         runner.map(peel_design, [problem.job(X[0])] * n_workers)
         problem.attach_runner(runner)
         try:
@@ -66,20 +53,18 @@ def throughput(problem, X, n_workers):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--backend", default="numba")
     parser.add_argument("--n", type=int, default=BATCH, help=f"designs (<= {BATCH})")
     parser.add_argument("--n-el-opt", type=int, default=50)
-    parser.add_argument("--du-max", type=float, default=None,
-                        help="largest load step (default: the simulator's)")
+    parser.add_argument("--accuracy", type=float, default=None,
+                        help="accuracy of the peel (default: the simulator's, 1e-3)")
     args = parser.parse_args(argv)
     if not 1 <= args.n <= BATCH:
         parser.error(f"--n must be in [1, {BATCH}], got {args.n}")
-    backend = available_backend(args.backend)
-    options = {} if args.du_max is None else {"du_max": args.du_max}
+    options = {} if args.accuracy is None else {"accuracy": args.accuracy}
     space = DesignSpace(n_el_opt=args.n_el_opt)
-    problem = WeightedPeelProblem(space, solver_options=options, backend=backend)
+    problem = WeightedPeelProblem(space, solver_options=options)
     X = design_batch(problem, args.n)
-    print(f"backend={backend}  designs={len(X)}  n_el_opt={space.n_el_opt}  "
+    print(f"designs={len(X)}  n_el_opt={space.n_el_opt}  "
           f"n_el_h={problem.n_el_h}  solver_options={options}")
     print(f"machine: {platform.machine()} {platform.python_implementation()} "
           f"{platform.python_version()}")

@@ -1,5 +1,5 @@
 """Cost of a peel against the FE mesh: the reference strip at n_el^h = 200, 400, 800 on one
-core (fast backend), median of repetitions, with steps and Newton iterations.
+core, median of repetitions, with steps and Newton iterations (default accuracy).
 
     python benchmarks/peel_scaling.py [--repeat 5]
 """
@@ -21,13 +21,12 @@ from peelshape import PeelSetup, Strip, simulate  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--backend", default="numba")
     args = ap.parse_args()
     base = None
     print(f"{'n_el':>5} {'median_ms':>10} {'ratio':>6} {'steps':>6} {'newton':>7} "
           f"{'us/iter':>8} {'Pi_ext':>10} {'Pi_int_max':>10}")
     for n in (200, 400, 800):
-        setup = PeelSetup(Strip.uniform(), backend=args.backend).with_options(n_elements=n)
+        setup = PeelSetup(Strip.uniform()).with_options(n_elements=n)
         simulate(setup)
         times = []
         for _ in range(max(3, args.repeat)):

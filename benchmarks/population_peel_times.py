@@ -41,7 +41,7 @@ def main():
     for x in X:
         H, W = space.split(x)
         job = PeelJob(tuple(H), tuple(W), p["length"], p["contact_length"], p["n_el_h"],
-                      p.get("solver_options", {}), p.get("backend", "numba"))
+                      p.get("solver_options", {}))
         peel_design(job)
         t = time.perf_counter()
         out = peel_design(job)

@@ -21,8 +21,6 @@ problem:
   W_max: 300 nm
   H_curv_max: 0.0625           # 1/16 per L0
   W_curv_max: 0.4375           # 7/16 per L0
-  solver:
-    du_max: 0.1 nm
 algorithm:
   name: paper_ga
   options: {n_total: 100, n_child: 20, n_new: 36, n_mut: 4, mu_abs: 0.05, mu_rel: 0.25, mu: 0.01}

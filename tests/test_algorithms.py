@@ -12,7 +12,7 @@ from peelshape.problems import GACheckProblem, ThreeObjectivePeelProblem, Weight
 from peelshape.problems.peel import FAILED_COST
 
 SPACE = DesignSpace(n_el_opt=10)
-COARSE = dict(n_el_h=40, solver_options={"du_max": 1.0})
+COARSE = dict(n_el_h=40, solver_options={"accuracy": 1e-2})  # the coarsest accuracy
 
 
 @pytest.fixture(scope="module")

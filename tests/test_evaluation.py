@@ -19,7 +19,7 @@ from peelshape.geometry import DesignSpace
 from peelshape.problems import WeightedPeelProblem
 
 SPACE = DesignSpace(n_el_opt=10)
-COARSE = dict(n_el_h=40, solver_options={"du_max": 1.0})
+COARSE = dict(n_el_h=40, solver_options={"accuracy": 1e-2})  # the coarsest accuracy
 
 
 def square(x):

@@ -27,7 +27,7 @@ def cli(*args, timeout=300):
 def reference_peel():
     from peelshape import PeelSetup, Solver, Strip, simulate
 
-    return simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=40, du_max=0.5),
+    return simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=40, accuracy=1e-2),
                               snapshot_u=(5, 20, 40)))
 
 
@@ -90,7 +90,7 @@ def test_short_reprs(reference_peel):
     assert len(r) < 400 and r.startswith("PeelResult(status='detached'")
     assert f"u_detach={reference_peel.u_detach:.6g}" in r and "n_newton=" in r
     assert repr(reference_peel.snapshots[0]).startswith("Snapshot(u=5")
-    options = dict(n_el_h=40, solver_options={"du_max": 0.5})
+    options = dict(n_el_h=40, solver_options={"accuracy": 1e-2})
     w = WeightedPeelProblem(DesignSpace(n_el_opt=10), c_p=0.1, **options)
     t = ThreeObjectivePeelProblem(DesignSpace(n_el_opt=10), **options)
     objects = [w, t, GACheckProblem(), make_algorithm("paper_ga", w, {"n_gen": 11}),
@@ -116,22 +116,42 @@ def test_version():
 
 
 def test_peel_the_committed_best_design_gives_the_runs_psi(tmp_path):
+    # the committed run predates the accuracy-controlled peel (fixed steps of 0.1, Pi_ext by
+    # the trapezoid rule): its Psi comes back within the peel's accuracy, not bit for bit
     out = tmp_path / "peel"
     r = cli("peel", RUN_4_2 / "best_design.csv", "--out", out)
     assert r.returncode == 0, r.stderr
     got = json.loads((out / "peel.json").read_text())
     run = json.loads((RUN_4_2 / "summary.json").read_text())
-    assert abs(got["psi"] - run["best_psi"]) <= 1e-9
+    assert got["psi"] == pytest.approx(run["best_psi"], rel=1e-4)
     assert got["settings"]["n_el_h"] == run["parameters"]["n_el_h"]
-    assert got["SI"]["Pi_ext [1e-18 J]"] == pytest.approx(2 * run["Pi_ext"])
-    assert re.search(r"Psi = 1\.914813", r.stdout) and "difference" in r.stdout
+    assert "backend" not in got["settings"] and "n_rejected" in got["counts"]
+    assert got["SI"]["Pi_ext [1e-18 J]"] == pytest.approx(2 * run["Pi_ext"], rel=1e-4)
+    assert re.search(r"Psi = 1\.914", r.stdout) and "difference" in r.stdout
     assert {p.name for p in out.glob("*.png")} == {"peel_force.png", "deformed.png"}
-    # the plain defaults (4 FE elements per design element, L_c = 0.5 L) are the same here
+    # the plain defaults (4 FE elements per design element, L_c = 0.5 L, no du_max cap of
+    # the run's) agree as closely
     r = cli("peel", RUN_4_2 / "best_design.csv", "--out", tmp_path / "plain",
             "--no-run-settings", "--no-plots")
     assert r.returncode == 0, r.stderr
     plain = json.loads((tmp_path / "plain" / "peel.json").read_text())
-    assert plain["psi"] == got["psi"] and plain["settings"]["from_run"] is None
+    assert plain["psi"] == pytest.approx(got["psi"], rel=1e-4)
+    assert plain["settings"]["from_run"] is None
+
+
+def test_peel_a_runs_best_design_gives_its_psi(tmp_path):
+    from peelshape.studies import runner
+    from peelshape.studies.config import load_config
+
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text("kind: optimize\ngenerations: 1\noutput: {refine_check: false}\n")
+    s = runner.run_study(load_config(cfg_path, quick=True), tmp_path / "run",
+                         progress=lambda line: None, quick=True)
+    r = cli("peel", tmp_path / "run" / "best_design.csv", "--out", tmp_path / "peel",
+            "--no-plots")
+    assert r.returncode == 0, r.stderr
+    got = json.loads((tmp_path / "peel" / "peel.json").read_text())
+    assert abs(got["psi"] - s["best_psi"]) <= 1e-9 and "difference" in r.stdout
 
 
 def test_peel_rejects_a_bad_file_in_one_line(tmp_path):
@@ -196,10 +216,11 @@ def test_first_run_says_that_kernels_compile(monkeypatch):
 
     monkeypatch.setattr(cli_module, "_kernels_cached", lambda: False)
     lines = []
-    cli_module.prepare_kernels("numba", say=lines.append)
+    cli_module.prepare_kernels(say=lines.append)
     assert len(lines) == 2 and "compiling the numba peel kernels" in lines[0]
     assert "leave this out" in lines[1]
-    assert cli_module.prepare_kernels("numpy", say=lines.append) == 0.0 and len(lines) == 2
+    monkeypatch.setattr(cli_module, "_kernels_cached", lambda: True)
+    assert cli_module.prepare_kernels(say=lines.append) >= 0.0 and len(lines) == 2
 
 
 def test_progress_rate_leaves_the_set_up_out(monkeypatch, tmp_path):
@@ -242,3 +263,12 @@ def test_reports_compare_with_the_paper_only_where_it_applies():
     text = run_report(member)
     assert "c_p = 1, c_c = 1" not in text and "Sect. 4.2" not in text
     assert "paper's description" not in text and "## Fronts" in text
+
+
+def test_cli_has_no_backend_option(capsys):
+    from peelshape.cli import main
+
+    for command in (["benchmark"], ["peel", "design.csv"]):
+        with pytest.raises(SystemExit):
+            main([*command, "--backend", "numba"])
+        assert "unrecognized arguments: --backend" in capsys.readouterr().err

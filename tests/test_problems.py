@@ -12,6 +12,7 @@ from peelshape.problems import peel as peel_module
 from peelshape.problems.peel import (
     EXTRA_KEYS,
     FAILED_COST,
+    PeelJob,
     PEEL_KEYS,
     STATUS_DETACHED,
     STATUS_FAILED,
@@ -23,9 +24,9 @@ from peelshape.problems.peel import (
 from peelshape.simulate import Adhesion, PeelSetup, Solver, Strip, simulate
 from peelshape.studies.benchmark import cost as benchmark_cost
 
-#: Coarse settings: 10 design elements, 40 FE elements, large load steps.
+#: Coarse settings: 10 design elements, 40 FE elements, the coarsest accuracy.
 SPACE = DesignSpace(n_el_opt=10)
-COARSE = dict(n_el_h=40, solver_options={"du_max": 1.0})
+COARSE = dict(n_el_h=40, solver_options={"accuracy": 1e-2})
 
 
 class RecordingRunner:
@@ -89,7 +90,7 @@ def test_layout_and_detached_peels(problem):
     H, W = SPACE.split(X[0])
     direct = simulate(PeelSetup(Strip(tuple(H), tuple(W), SPACE.length),
                                 adhesion=Adhesion(contact_length=0.5 * SPACE.length),
-                                solver=Solver(n_elements=40, du_max=1.0)))
+                                solver=Solver(n_elements=40, accuracy=1e-2)))
     assert out["Pi_ext"][0] == direct.external_work
     assert out["Pi_int_max"][0] == direct.max_internal_energy
     assert out["u_inf"][0] == direct.u_detach and out["n_newton"][0] == direct.n_newton
@@ -110,7 +111,7 @@ def test_infeasible_designs_skip_the_peel(problem):
     assert len(runner.jobs) == 2  # only the two feasible designs were peeled
     np.testing.assert_array_equal(runner.jobs[0].height, SPACE.split(X[0])[0])
     assert runner.jobs[0].contact_length == 100.0 and runner.jobs[0].n_el_h == 40
-    assert runner.jobs[0].solver_options == {"du_max": 1.0}
+    assert runner.jobs[0].solver_options == {"accuracy": 1e-2}
     np.testing.assert_array_equal(out["status"], [0, 0, STATUS_SKIPPED, STATUS_SKIPPED])
     # the fixed record: ext 2, int 0.5, c 1 -> Psi = 1/2 + 0.5 + 1
     np.testing.assert_allclose(out["F"][:2, 0], 2.0)
@@ -147,7 +148,9 @@ def test_out_of_box_and_nonfinite_designs_are_infeasible(problem):
 
 def test_failed_peel_is_finite_and_infeasible(problem):
     failing = WeightedPeelProblem(SPACE, **COARSE)
-    failing.solver_options = {"du_max": 1.0, "u_max": 1.0}  # budget: a lift of 1 only
+    # budget: a lift of 1 only (the peel stops at the first state beyond it: one step of at
+    # most du_max)
+    failing.solver_options = {"accuracy": 1e-2, "du_max": 1.0, "u_max": 1.0}
     out = evaluate(failing, designs(1))
     assert out["status"][0] == STATUS_FAILED
     assert out["F"][0, 0] == FAILED_COST and out["G"][0, -1] == 1.0
@@ -175,10 +178,9 @@ def test_unrepresentable_geometry_is_a_failed_peel(monkeypatch):
     # |H'| >= 2 raises GeometryError in the simulator: a failed peel, not an exception
     from peelshape.errors import GeometryError
 
-    for backend in ("numpy", "numba"):
-        record = peel_design(((8.0, 40.0), (150.0, 150.0), 10.0, 5.0, 4, {}, backend))
-        assert record["status"] == STATUS_FAILED and set(record) == set(PEEL_KEYS)
-        assert all(np.isfinite(v) for v in record.values())
+    record = peel_design(((8.0, 40.0), (150.0, 150.0), 10.0, 5.0, 4, {}))
+    assert record["status"] == STATUS_FAILED and set(record) == set(PEEL_KEYS)
+    assert all(np.isfinite(v) for v in record.values())
     problem = WeightedPeelProblem(SPACE, **COARSE)
 
     def raising(setup):
@@ -194,7 +196,7 @@ def test_unrepresentable_geometry_is_a_failed_peel(monkeypatch):
 def test_reference_energies_are_the_reference_strip(problem):
     direct = simulate(PeelSetup(Strip.uniform(25.0, 150.0, SPACE.length),
                                 adhesion=Adhesion(contact_length=100.0),
-                                solver=Solver(n_elements=40, du_max=1.0)))
+                                solver=Solver(n_elements=40, accuracy=1e-2)))
     assert direct.status == "detached"
     expected = (direct.external_work, direct.max_internal_energy, direct.contact_energy)
     assert problem.reference == expected
@@ -202,7 +204,7 @@ def test_reference_energies_are_the_reference_strip(problem):
     # L_c = 0.5 L always, whatever the problem's contact length (docs/model.md §4)
     other = WeightedPeelProblem(SPACE, contact_length=150.0, **COARSE)
     assert other.reference == expected
-    assert reference_energies(SPACE.length, 40, {"du_max": 1.0}) == expected
+    assert reference_energies(SPACE.length, 40, {"accuracy": 1e-2}) == expected
 
 
 def test_three_objective_problem(problem):
@@ -239,7 +241,8 @@ def test_weighted_cost():
         (dict(solver_options={"contact_length": 80.0}), "contact_length"),
         (dict(solver_options={"du_maxx": 1.0}), "du_maxx"),
         (dict(solver_options={"du_max": -1.0}), "du_max"),
-        (dict(backend="fortran"), "backend"),
+        (dict(solver_options={"accuracy": 0.5}), "accuracy"),
+        (dict(solver_options={"du_min": 0.01}), "du_min"),
         (dict(repair="yes"), "repair"),
         (dict(runner=object()), "runner"),
     ],
@@ -248,6 +251,13 @@ def test_bad_settings_raise_naming_the_field(kwargs, field):
     args = {**COARSE, **kwargs}
     with pytest.raises(ValueError, match=field):
         WeightedPeelProblem(SPACE, **args)
+
+
+def test_problems_and_jobs_have_no_backend():
+    # one compiled implementation: the argument and the job field are gone
+    with pytest.raises(TypeError, match="backend"):
+        WeightedPeelProblem(SPACE, backend="numba", **COARSE)
+    assert "backend" not in PeelJob._fields
 
 
 def test_settings_without_designs_are_rejected():
@@ -259,7 +269,7 @@ def test_settings_without_designs_are_rejected():
 
 def test_reference_that_does_not_detach_is_rejected():
     with pytest.raises(ValueError, match="reference strip"):
-        WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"du_max": 1.0, "u_max": 1.0})
+        WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"accuracy": 1e-2, "u_max": 1.0})
 
 
 def test_pickled_problem_is_small_and_has_no_runner(problem):

@@ -21,7 +21,8 @@ import yaml
 
 from peelshape.geometry import CONSTRAINT_RTOL, DesignSpace, volume
 from peelshape.studies import schema
-from peelshape.studies.config import ConfigError, load_config, parse_yaml, resolve_config
+from peelshape.studies.config import (ConfigError, load_config, parse_yaml, resolve_config,
+                                      solver_options)
 from peelshape.studies.runner import (PARAMETER_KEYS, SUMMARY_KEYS, place_against_fronts,
                                       run_study)
 
@@ -121,6 +122,7 @@ def check_run_folder(out, multi=False):
         assert key in s, key
     for key in PARAMETER_KEYS:
         assert key in s["parameters"], key
+    assert "backend" not in s["parameters"]
     assert s["status"] == "finished" and s["units"]["length"] == "L0 = 1 nm"
     assert isinstance(s["machine"], str) and s["wall_s"] > 0
     p = s["parameters"]
@@ -174,6 +176,8 @@ def test_paper_4_2_compares_with_the_benchmark_shape(quick_dir):
     s = json.loads((out / "summary.json").read_text())
     assert s["benchmark"]["shape"] == ["V", "I"] and s["benchmark"]["u_inf_ratio"] > 0
     assert s["refined"]["n_el_h"] == 2 * s["parameters"]["n_el_h"]
+    assert s["refined"]["accuracy"] == 0.5 * s["parameters"]["accuracy"] == 5e-4
+    assert "du_max" not in s["refined"]
     assert s["paper"]["best_psi"] == 1.948
     with np.load(out / "best_peel.npz") as d:
         assert "benchmark/u" in d.files and "benchmark/P" in d.files
@@ -416,6 +420,17 @@ def test_bad_config_gives_one_clear_line(body, expected, tmp_path):
      "algorithm.options.pop_size = 0: expected an integer >= 1 or null"),
     ("", "the study file is empty"),
     ("  \n# only a comment\n", "the study file is empty"),
+    ("problem:\n  backend: numpy\n", "t.yaml line 2: problem.backend = 'numpy': key removed "
+                                     "(the peel has one, compiled implementation)"),
+    ("kind: family\nmembers: [{problem: {backend: numpy}}]\n",
+     "members[0].problem.backend = 'numpy': key removed"),
+    ("problem:\n  solver: {du_min: 0.01}\n", "problem.solver.du_min = 0.01: key removed "
+                                              "(problem.solver.accuracy sets the load steps)"),
+    # the range is the simulator's (Solver); the loader adds file, line and key
+    ("problem:\n  solver:\n    accuracy: 0.5\n",
+     "t.yaml line 3: problem.solver.accuracy = 0.5: must be a number in [1e-9, 1e-2]"),
+    ("kind: benchmark\nproblem:\n  solver:\n    accuracy: 0.0\n",
+     "t.yaml line 4: problem.solver.accuracy = 0.0: must be a number in"),
 ])
 def test_loader_rejects(body, expected):
     with pytest.raises(ConfigError) as info:
@@ -442,7 +457,9 @@ def test_defaults_come_from_the_schema(tmp_path):
     for key in ("length", "n_el_opt", "H_min", "H_max", "W_min", "W_max", "H_curv_max",
                 "W_curv_max", "V_max"):
         assert p[key] == getattr(space, key)
-    assert p["solver"]["du_max"] == 0.1 and p["backend"] == "numba"
+    # the simulator's defaults (accuracy 1e-3, the du_max cap 5), and no backend
+    assert p["solver"]["du_max"] is None and p["solver"]["accuracy"] is None
+    assert "backend" not in p and "du_min" not in p["solver"]
     assert cfg["algorithm"] == {"name": "paper_ga", "options": {}}
     check = load_config(write_yaml(tmp_path / "c.yaml", "kind: check\n"))
     assert check["seeds"] == list(range(20)) and check["generations"] == 10
@@ -458,11 +475,40 @@ def test_resolved_config_reloads_to_itself(tmp_path):
             assert again == cfg, path
 
 
+@pytest.mark.parametrize("body, key, value", [
+    ("problem:\n  backend: numba\n", "problem.backend", "'numba'"),
+    ("problem:\n  solver: {du_min: null}\n", "problem.solver.du_min", "null"),
+])
+def test_obsolete_keys_with_their_old_default_are_ignored_with_a_warning(body, key, value):
+    from peelshape.studies.config import ConfigWarning
+
+    with pytest.warns(ConfigWarning) as caught:
+        cfg = resolve_config(parse_yaml(body, "t.yaml"), source="t.yaml")
+    msg = str(caught[0].message)
+    assert "\n" not in msg and f"t.yaml line 2: {key} = {value}: obsolete key" in msg, msg
+    assert "backend" not in cfg["problem"] and "du_min" not in cfg["problem"]["solver"]
+
+
+def test_committed_run_configs_still_load():
+    # their config.yaml say backend: numba and du_min: null (the schema before accuracy)
+    from peelshape.studies.config import ConfigWarning
+
+    with pytest.warns(ConfigWarning, match="obsolete key"):
+        cfg = load_config(ROOT / "studies" / "results" / "paper_4_2" / "config.yaml")
+    assert cfg["problem"]["solver"]["du_max"] == 0.1 and "backend" not in cfg["problem"]
+
+
+def test_accuracy_and_a_du_max_cap_are_passed_to_the_simulator(tmp_path):
+    cfg = load_config(write_yaml(tmp_path / "a.yaml", (
+        "problem:\n  solver: {accuracy: 2e-4, du_max: 0.2 nm}\n")), quick=True)
+    assert solver_options(cfg["problem"]) == {"accuracy": 2e-4, "du_max": 0.5}  # quick: >= 0.5
+
+
 def test_quick_rules_shrink_the_study():
     cfg = load_config(ROOT / "studies" / "paper_4_3_weights.yaml", quick=True)
     assert cfg["problem"]["n_el_opt"] <= 10 and cfg["generations"] <= 3
     assert cfg["problem"]["n_el_h"] == 4 * cfg["problem"]["n_el_opt"]
-    assert cfg["problem"]["solver"]["du_max"] >= 0.5 and len(cfg["members"]) == 3
+    assert cfg["problem"]["solver"]["du_max"] is None and len(cfg["members"]) == 3
     assert cfg["algorithm"]["options"]["n_total"] <= 20
 
 

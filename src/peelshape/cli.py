@@ -21,29 +21,27 @@ def _use_file_backend():
 
 
 def _kernels_cached():
-    """Whether numba's on-disk cache of the peel kernels exists (a later run loads it)."""
+    """Whether numba's on-disk cache of the peel driver exists in the package (a later run
+    loads it; a cache of older sources, or one under NUMBA_CACHE_DIR, is not told apart)."""
     from . import solve
 
     return bool(glob.glob(os.path.join(os.path.dirname(solve.__file__), "__pycache__",
-                                       "fast.*.nbi")))
+                                       "driver.*.nbi")))
 
 
-def prepare_kernels(backend="numba", say=print):
+def prepare_kernels(say=print):
     """Compile (first run) or load the numba kernels before any timing starts.
 
-    Says so on the first run, which takes ~40 s; returns the seconds it took. With the numpy
-    backend there is nothing to compile.
+    Says so on the first run, which takes ~45 s; returns the seconds it took.
     """
-    if backend != "numba":
-        return 0.0
     from .simulate import PeelSetup, Solver, Strip, simulate
 
     first = not _kernels_cached()
     if first:
-        say("peelshape: compiling the numba peel kernels (first run only, about 40 s; cached "
+        say("peelshape: compiling the numba peel kernels (first run only, about 45 s; cached "
             "for later runs) ...")
     t0 = time.perf_counter()
-    simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=8, du_max=2.0)))
+    simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=8, accuracy=1e-2)))
     dt = time.perf_counter() - t0
     if first:
         say(f"peelshape: kernels ready in {dt:.1f} s; rates and ETAs below leave this out")
@@ -57,15 +55,10 @@ def _benchmark(args):
     options = {}
     if args.n_elements is not None:
         options["n_elements"] = args.n_elements
-    if args.du_max is not None:
-        options["du_max"] = args.du_max
-    if args.section_law is not None:
-        options["section_law"] = args.section_law
-    if args.contact_forces is not None:
-        options["contact_forces"] = args.contact_forces
-    if args.backend is not None:
-        options["backend"] = args.backend
-    prepare_kernels(options.get("backend", "numba"))
+    for name in ("accuracy", "du_max", "section_law", "contact_forces"):
+        if getattr(args, name) is not None:
+            options[name] = getattr(args, name)
+    prepare_kernels()
     rows = run_benchmark(args.out, workers=args.workers, **options)
     _use_file_backend()
     plots = benchmark_figures(args.out)
@@ -104,7 +97,7 @@ def _run(args):
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if cfg["kind"] != "check":
-        prepare_kernels(cfg.get("problem", {}).get("backend", "numba"))
+        prepare_kernels()
     t0 = time.perf_counter()
     result = run_study(cfg, out, workers=args.workers, dask=args.dask, resume=args.resume,
                        progress=lambda line: print(line, flush=True), source=args.file,
@@ -148,23 +141,21 @@ def _peel(args):
     from .studies.single import peel_csv
 
     options = {}
-    for name in ("du_max", "section_law", "contact_forces", "n_gauss", "tolerance"):
+    for name in ("accuracy", "du_max", "section_law", "contact_forces", "n_gauss", "tolerance"):
         v = getattr(args, name)
         if v is not None:
             options[name] = v
-    backend = args.backend
-    prepare_kernels(backend or "numba")
+    prepare_kernels()
     out = args.out or os.path.splitext(args.file)[0] + "_peel"
     r = peel_csv(args.file, out, n_el_h=args.n_el_h, contact_length=args.contact_length,
-                 solver_options=options, backend=backend, c_p=args.c_p, c_c=args.c_c,
+                 solver_options=options, c_p=args.c_p, c_c=args.c_c,
                  use_run_settings=not args.no_run_settings)
     st = r["settings"]
     if st["from_run"]:
         print(f"peelshape: settings of the run ({st['from_run']}), explicit options applied on "
               "top")
     print(f"peelshape: {args.file}: n_el_opt {st['n_el_opt']}, n_el_h {st['n_el_h']}, L_c "
-          f"{st['contact_length']:g}, solver options {st['solver_options']}, backend "
-          f"{st['backend']}")
+          f"{st['contact_length']:g}, solver options {st['solver_options']}")
     print(f"  status {r['status']}" + (f" ({r['reason']})" if r["status"] != "detached" else ""))
     ref = r["reference"]
     print(f"  Pi_ext^inf   {r['Pi_ext']:10.4f} E L0^3 ({2 * r['Pi_ext']:.1f}e-18 J), "
@@ -210,12 +201,14 @@ def main(argv=None):
     b.add_argument("--out", default="benchmark", help="output folder (default: ./benchmark)")
     b.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     b.add_argument("--n-elements", type=int, default=None, help="FE elements (default 200)")
-    b.add_argument("--du-max", type=float, default=None, help="largest load step (0.1)")
+    b.add_argument("--accuracy", type=float, default=None,
+                   help="accuracy of the peel: energy-balance defect per step / Pi_c, fold "
+                        "bracket (1e-3)")
+    b.add_argument("--du-max", type=float, default=None,
+                   help="cap on the load step (5); the accuracy sets the steps")
     b.add_argument("--section-law", choices=("exact", "thick"), default=None)
     b.add_argument("--contact-forces", choices=("potential", "no_moment", "lever_arm"),
                    default=None)
-    b.add_argument("--backend", choices=("numba", "numpy"), default=None,
-                   help="numba: compiled fast path (default); numpy: the plain reference")
     b.set_defaults(func=_benchmark)
     r = sub.add_parser("run", help="run a study file (studies/*.yaml)",
                        description="Run a study file into an output folder: resolved config, "
@@ -258,13 +251,18 @@ def main(argv=None):
                          "else 4 per design element)")
     pe.add_argument("--contact-length", type=float, default=None,
                     help="adhesive length L_c in L0 (default: the run's, else 0.5 L)")
-    pe.add_argument("--du-max", type=float, default=None, help="largest load step (0.1)")
-    pe.add_argument("--tolerance", type=float, default=None, help="Newton tolerance (1e-7)")
+    pe.add_argument("--accuracy", type=float, default=None,
+                    help="accuracy of the peel: energy-balance defect per step / Pi_c, fold "
+                         "bracket (default: the run's, else 1e-3)")
+    pe.add_argument("--du-max", type=float, default=None,
+                    help="cap on the load step (default: the run's, else 5)")
+    pe.add_argument("--tolerance", type=float, default=None,
+                    help="Newton tolerance, relative to the force scale w_adh * mean width "
+                         "(4e-8)")
     pe.add_argument("--n-gauss", type=int, default=None, help="adhesion Gauss points (4)")
     pe.add_argument("--section-law", choices=("exact", "thick"), default=None)
     pe.add_argument("--contact-forces", choices=("potential", "no_moment", "lever_arm"),
                     default=None)
-    pe.add_argument("--backend", choices=("numba", "numpy"), default=None)
     pe.add_argument("--c-p", type=float, default=None, help="weight c_p of Psi (default: the "
                                                             "run's, else 1)")
     pe.add_argument("--c-c", type=float, default=None, help="weight c_c of Psi (default: the "

@@ -132,8 +132,6 @@ class PeelJob(NamedTuple):
     solver_options : dict
         Extra :class:`~peelshape.simulate.Solver` / :class:`~peelshape.simulate.Adhesion`
         fields, passed to :meth:`PeelSetup.with_options`.
-    backend : str
-        Simulator backend.
     """
 
     height: tuple
@@ -142,10 +140,9 @@ class PeelJob(NamedTuple):
     contact_length: float
     n_el_h: int
     solver_options: dict
-    backend: str
 
 
-def peel_setup(height, width, length, contact_length, n_el_h, solver_options, backend):
+def peel_setup(height, width, length, contact_length, n_el_h, solver_options):
     """The :class:`~peelshape.simulate.PeelSetup` of one design (the fields of :class:`PeelJob`).
 
     Raises
@@ -157,7 +154,6 @@ def peel_setup(height, width, length, contact_length, n_el_h, solver_options, ba
         Strip(tuple(height), tuple(width), float(length)),
         adhesion=Adhesion(contact_length=float(contact_length)),
         solver=Solver(n_elements=int(n_el_h)),
-        backend=backend,
     )
     return setup.with_options(**solver_options) if solver_options else setup
 
@@ -179,7 +175,7 @@ def peel_design(job):
     Parameters
     ----------
     job : PeelJob or tuple
-        ``(height, width, length, contact_length, n_el_h, solver_options, backend)``.
+        ``(height, width, length, contact_length, n_el_h, solver_options)``.
 
     Returns
     -------
@@ -222,28 +218,28 @@ def _options_key(solver_options):
 
 
 @functools.lru_cache(maxsize=32)
-def _reference_cached(length, n_el_h, options_key, backend):
+def _reference_cached(length, n_el_h, options_key):
     L = float(length)
     job = PeelJob((REFERENCE_HEIGHT,) * 2, (REFERENCE_WIDTH,) * 2, L,
-                  REFERENCE_CONTACT_FRACTION * L, int(n_el_h), dict(options_key), backend)
+                  REFERENCE_CONTACT_FRACTION * L, int(n_el_h), dict(options_key))
     with limit_threads():  # as every design's peel
         result = simulate(peel_setup(*job))
     if result.status != "detached":
         raise ValueError(
             f"the reference strip (H={REFERENCE_HEIGHT}, W={REFERENCE_WIDTH}, L={L}, "
             f"L_c={REFERENCE_CONTACT_FRACTION} L) did not detach with n_el_h={n_el_h}, "
-            f"solver_options={dict(options_key)!r}, backend={backend!r}: {result.reason}; "
+            f"solver_options={dict(options_key)!r}: {result.reason}; "
             "the energies cannot be normalised (docs/model.md §4)"
         )
     return (float(result.external_work), float(result.max_internal_energy),
             float(result.contact_energy))
 
 
-def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="numba"):
+def reference_energies(length=200.0, n_el_h=200, solver_options=None):
     """Energies of the reference strip of docs/model.md §4, the normalisation of every study.
 
     The uniform strip ``H = 25``, ``W = 150`` with ``L_c = 0.5 L`` whatever the study's
-    ``L_c``, peeled with the run's FE mesh, solver options and backend (docs/model.md §4: the
+    ``L_c``, peeled with the run's FE mesh and solver options (docs/model.md §4: the
     paper's Table 5 normalises ``L_c = 0.75 L`` this way). Cached per argument set in the calling
     process (the peel is deterministic).
 
@@ -255,7 +251,6 @@ def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="n
         FE elements.
     solver_options : dict or None
         As for :func:`peel_setup`.
-    backend : str
 
     Returns
     -------
@@ -273,8 +268,8 @@ def reference_energies(length=200.0, n_el_h=200, solver_options=None, backend="n
         hash(key)
     except TypeError:  # unhashable option values: no caching
         return _reference_cached.__wrapped__(float(length), int(n_el_h),
-                                             _options_key(solver_options), backend)
-    return _reference_cached(float(length), int(n_el_h), key, backend)
+                                             _options_key(solver_options))
+    return _reference_cached(float(length), int(n_el_h), key)
 
 
 def weighted_cost(ext_norm, int_norm, c_norm, c_p=1.0, c_c=1.0):
@@ -324,11 +319,8 @@ class PeelProblem(Problem):
         design nodes); None: ``4 n_el_opt`` (docs/model.md §4).
     solver_options : dict or None
         :class:`~peelshape.simulate.Solver` and :class:`~peelshape.simulate.Adhesion` fields
-        (e.g. ``{"du_max": 0.5}``), except ``n_elements`` (use ``n_el_h``) and
+        (e.g. ``{"accuracy": 1e-2}``), except ``n_elements`` (use ``n_el_h``) and
         ``contact_length``. They apply to the designs and to the reference.
-    backend : str
-        Simulator backend: ``"numba"`` (the fast path, default) or ``"numpy"`` (the
-        plain reference path).
     runner : object or None
         Anything with ``map(fn, items) -> list`` (:mod:`peelshape.evaluation`); None: serial.
         Not pickled (see :meth:`attach_runner`).
@@ -351,7 +343,7 @@ class PeelProblem(Problem):
     """
 
     def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
-                 solver_options=None, backend="numba", runner=None, repair=False):
+                 solver_options=None, runner=None, repair=False):
         space = DesignSpace() if space is None else space
         if not isinstance(space, DesignSpace):
             raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
@@ -380,8 +372,6 @@ class PeelProblem(Problem):
                                  f"{_OWN_ARGUMENTS[key]} argument")
             if key not in allowed:
                 raise ValueError(f"unknown solver_options key {key!r}; allowed: {allowed}")
-        if not isinstance(backend, str):
-            raise ValueError(f"backend must be a string, got {backend!r}")
         if runner is not None and not callable(getattr(runner, "map", None)):
             raise ValueError(f"runner must have a map(fn, items) method or be None, "
                              f"got {type(runner).__name__}")
@@ -392,11 +382,10 @@ class PeelProblem(Problem):
         self.contact_length = float(contact_length)
         self.n_el_h = int(n_el_h)
         self.solver_options = dict(solver_options)
-        self.backend = backend
         self.repair = repair
         # in the main process, before the problem is sent anywhere (docs/model.md §4); also
-        # validates the options and the backend through the simulator's own checks
-        ref = reference_energies(L, self.n_el_h, self.solver_options, backend)
+        # validates the options through the simulator's own checks
+        ref = reference_energies(L, self.n_el_h, self.solver_options)
         self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
         super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=space.n_constr + 1,
                          xl=space.xl, xu=space.xu)
@@ -441,7 +430,7 @@ class PeelProblem(Problem):
         H, W = self.design_space.split(x)
         return PeelJob(tuple(float(v) for v in H), tuple(float(v) for v in W),
                        float(self.design_space.length), self.contact_length, self.n_el_h,
-                       dict(self.solver_options), self.backend)
+                       dict(self.solver_options))
 
     # ---- evaluation -----------------------------------------------------------------------
 
@@ -520,8 +509,8 @@ class PeelProblem(Problem):
         runner = "serial" if self.runner is None else repr(self.runner)
         return (f"{type(self).__name__}({self._repr_head()}n_var={self.n_var}, n_el_opt="
                 f"{sp.n_el_opt}, V_max={sp.V_max:g}, n_el_h={self.n_el_h}, contact_length="
-                f"{self.contact_length:g}, solver_options={self.solver_options}, backend="
-                f"{self.backend!r}, repair={self.repair}, runner={runner})")
+                f"{self.contact_length:g}, solver_options={self.solver_options}, "
+                f"repair={self.repair}, runner={runner})")
 
 
 class WeightedPeelProblem(PeelProblem):
@@ -534,14 +523,14 @@ class WeightedPeelProblem(PeelProblem):
         Weights of the external work and the contact energy, finite, >= 0, not both 0 (that
         leaves the internal energy alone, whose minimum is simply the least strip).
     **kwargs
-        ``contact_length``, ``n_el_h``, ``solver_options``, ``backend``, ``runner``,
+        ``contact_length``, ``n_el_h``, ``solver_options``, ``runner``,
         ``repair``: see :class:`PeelProblem` (constraints, sentinels, extra keys in the
         module docstring).
 
     Examples
     --------
     >>> problem = WeightedPeelProblem(DesignSpace(n_el_opt=10), n_el_h=40,
-    ...                               solver_options={"du_max": 0.5})  # doctest: +SKIP
+    ...                               solver_options={"accuracy": 1e-2})  # doctest: +SKIP
     """
 
     def __init__(self, space=None, c_p=1.0, c_c=1.0, **kwargs):

@@ -100,7 +100,7 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
             or "the default settings"
         raise BenchmarkError(f"the reference strip (III, III) did not detach with {settings} "
                              f"({ref.reason}): every shape is normalised by it; use settings "
-                             "under which it detaches (defaults: n_elements 200, du_max 0.1)")
+                             "under which it detaches (defaults: n_elements 200, accuracy 1e-3)")
     rows = []
     for (h, w), (c_H, r, dt) in by.items():
         e = r.external_work / ref.external_work

@@ -21,6 +21,7 @@ import math
 import numbers
 import re
 import warnings
+from dataclasses import fields
 from pathlib import Path
 
 import yaml
@@ -269,6 +270,20 @@ def _unknown(ctx, path, key, allowed, line):
              show_value=False)
 
 
+def _removed(ctx, path, full, value, line):
+    """A key of an earlier schema (:data:`.schema.REMOVED_KEYS`): ignored with a warning when
+    it holds the value that now holds anyway, refused otherwise."""
+    still, why = schema.REMOVED_KEYS[full]
+    if value == still:
+        where = f"{ctx.source} line {line}" if line else ctx.source
+        shown = "null" if value is None else repr(value)
+        warnings.warn(f"{where}: {path} = {shown}: obsolete key, ignored ({why}); remove it",
+                      ConfigWarning, stacklevel=4)
+        return
+    ctx.fail(path, f"key removed ({why}); remove it", value, line,
+             show_value=value is not None)
+
+
 def _validate_section(data, prefix, ctx, *, fill, shown_prefix=None, exclude=()):
     """Validate the mapping ``data`` as section ``prefix``; returns a new plain dict.
 
@@ -286,6 +301,10 @@ def _validate_section(data, prefix, ctx, *, fill, shown_prefix=None, exclude=())
     for key, value in data.items():
         path = f"{shown_prefix}.{key}" if shown_prefix else str(key)
         line = lines.get(key)
+        full = f"{prefix}.{key}" if prefix else str(key)
+        if key not in children and full in schema.REMOVED_KEYS:
+            _removed(ctx, path, full, value, line)
+            continue
         if key not in allowed:
             f = children.get(key)
             if key in children and key not in exclude and (
@@ -433,17 +452,34 @@ def solver_options(problem):
     return {k: v for k, v in problem["solver"].items() if v is not None}
 
 
-def _check_problem(problem, path, ctx, kind, lines=None):
+def _check_solver(solver, path, ctx, lines):
+    """The ``problem.solver`` options through the simulator's own checks (its rules, e.g. the
+    range of ``accuracy``, are stated there only; the message gets the file and line)."""
+    from ..simulate import Adhesion, Solver
+
+    for key, value in solver.items():
+        if value is None:
+            continue
+        cls = Solver if key in {f.name for f in fields(Solver)} else Adhesion
+        try:
+            cls(**{key: value})
+        except (TypeError, ValueError) as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            own = f"{cls.__name__.lower()}.{key} "
+            msg = msg[len(own):] if msg.startswith(own) else msg
+            got = f", got {value!r}"
+            msg = msg[:-len(got)] if msg.endswith(got) else msg
+            ctx.fail(f"{path}.solver.{key}", msg, value, lines.get(key))
+
+
+def _check_problem(problem, path, ctx, kind, lines=None, solver_lines=None):
     """Cross-field rules of a filled ``problem`` section (``path``: its shown prefix)."""
     lines = lines or {}
 
     def fail(key, message, value):
         ctx.fail(f"{path}.{key}", message, value, lines.get(key))
 
-    solver = problem.get("solver", {})
-    if solver.get("du_min") is not None and solver["du_min"] > solver["du_max"]:
-        fail("solver.du_min", f"must be <= problem.solver.du_max = {solver['du_max']!r}",
-             solver["du_min"])
+    _check_solver(problem.get("solver", {}), path, ctx, solver_lines or {})
     if kind == "benchmark":
         return
     if kind in ("optimize", "family", "comparison") and problem["c_p"] == 0 \
@@ -526,7 +562,7 @@ def _apply_quick(cfg, quick_overrides):
                 over["n_el_h"] = 4 * over["n_el_opt"]
             elif "n_el_h" in over:
                 over.pop("n_el_h")
-            if "solver" in over and "du_max" in over["solver"]:
+            if over.get("solver", {}).get("du_max") is not None:
                 over["solver"]["du_max"] = max(over["solver"]["du_max"], 0.5)
     if kind in ("optimize", "family"):
         alg = cfg["algorithm"]
@@ -633,7 +669,10 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
                      "compare_benchmark"))
 
     if "problem" in cfg:
-        _check_problem(cfg["problem"], "problem", ctx, kind, _lines_of(data.get("problem", {})))
+        raw_problem = data.get("problem") or {}
+        raw_solver = raw_problem.get("solver") if isinstance(raw_problem, dict) else None
+        _check_problem(cfg["problem"], "problem", ctx, kind, _lines_of(raw_problem),
+                       _lines_of(raw_solver) if isinstance(raw_solver, dict) else {})
     n_var_of = lambda prob: 2 * (prob.get("n_el_opt", 50) + 1)  # noqa: E731
 
     if kind in ("optimize", "family", "check"):

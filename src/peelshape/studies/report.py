@@ -151,6 +151,21 @@ _QUANTITIES = [("volume_ratio", "V / V_max"), ("ext_norm", "bar Pi_ext^inf"),
                ("int_norm", "bar Pi_int^max"), ("c_norm", "bar Pi_c^inf"), ("best_psi", "Psi")]
 
 
+def _steps(p):
+    """The load-step settings of ``summary["parameters"]`` (summaries before the accuracy
+    option give ``du_max`` only)."""
+    if p.get("accuracy") is None:
+        return f"du_max = {p['du_max']:g}"
+    return f"accuracy = {p['accuracy']:g}, du_max (cap) = {p['du_max']:g}"
+
+
+def _refinement(ref):
+    """What the refined re-peel refined besides the mesh (``summary["refined"]``)."""
+    if ref.get("accuracy") is None:
+        return f"du_max = {ref['du_max']:g}"
+    return f"accuracy = {ref['accuracy']:g}"
+
+
 def run_report(summary):
     """Report of one optimisation run (``summary.json`` content) against the paper."""
     p = summary["parameters"]
@@ -169,7 +184,7 @@ def run_report(summary):
     lines += ["## Settings", "",
               f"{what}, V_max = {p['V_max']:g}, "
               f"L_c = {p['contact_length']:g} (L = {p['length']:g}), n_el_opt = {p['n_el_opt']}, "
-              f"n_el_h = {p['n_el_h']}, du_max = {p['du_max']:g}, backend {p['backend']}; "
+              f"n_el_h = {p['n_el_h']}, {_steps(p)}; "
               f"{summary.get('generations')} generations; algorithm options "
               f"`{summary['algorithm']['options']}`.", ""]
     lines += _machine_lines(summary) + [""]
@@ -251,7 +266,7 @@ def run_report(summary):
         diff = (f"{100 * ref['rel_diff']:+.3f} %" if ref.get("rel_diff") is not None
                 else f"- ({ref.get('status', 'not detached')})")
         verdict = {True: "passed", False: "FAILED", None: "-"}[check.get("passed")]
-        lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, du_max = {ref['du_max']:g}): "
+        lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, {_refinement(ref)}): "
                      f"Psi = {fmt(ref['psi'], 6)}, relative difference {diff}; check against "
                      f"the {100 * check['limit']:g} % limit: {verdict}")
     if row and row["section"] in ("4.2", "4.5"):

@@ -19,7 +19,8 @@ Kinds and what they write (all numbers in L0 / E units, docs/model.md §1; every
       versions) and ``provenance_earlier`` (those of earlier segments, if a resume was
       allowed across a change), ``defects`` and ``defect_messages`` (peels that raised an
       error: see ``log.csv``), with ``output.refine_check`` ``refined`` (the best design
-      re-peeled with 2 n_el_h and du_max / 2) and ``refined_check`` (``delta``, ``limit`` =
+      re-peeled with 2 n_el_h and accuracy / 2, the reference strip likewise; keys ``n_el_h``,
+      ``accuracy``, ``psi``, ``rel_diff``) and ``refined_check`` (``delta``, ``limit`` =
       :data:`REFINED_CHECK_LIMIT`, ``passed``; a failed check is also printed); written
       last: its presence with ``"status": "finished"`` marks a finished run
     - ``report.md``        the result next to the paper's (docs/validation.md §2)
@@ -88,7 +89,7 @@ from ..provenance import provenance, provenance_changes
 from ..problems.peel import (FAILED_COST, PeelJob, ThreeObjectivePeelProblem,
                              WeightedPeelProblem, peel_setup, reference_energies,
                              weighted_cost)
-from ..simulate import simulate
+from ..simulate import Solver, simulate
 from . import report
 from .checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, write_text_atomic
 from .tables import append_csv, csv_rows, write_csv
@@ -108,7 +109,8 @@ UNITS = {"length": "L0 = 1 nm", "area": "L0^2", "volume": "L0^3", "curvature": "
 SUMMARY_KEYS = ("best_psi", "ext_norm", "int_norm", "c_norm", "volume_ratio", "u_inf",
                 "n_evaluations", "wall_s", "machine", "parameters")
 #: Keys of ``summary["parameters"]`` (L0 units).
-PARAMETER_KEYS = ("c_p", "c_c", "V_max", "contact_length", "n_el_opt", "n_el_h", "du_max")
+PARAMETER_KEYS = ("c_p", "c_c", "V_max", "contact_length", "n_el_opt", "n_el_h", "accuracy",
+                  "du_max")
 
 LOG_COLUMNS = ("generation", "evaluations", "best_cost", "median_cost", "feasible_share",
                "repair_fallbacks", "repaired", "defects", "elapsed_s")
@@ -116,7 +118,7 @@ LOG_COLUMNS_MO = ("generation", "evaluations", "n_nondominated", "hypervolume",
                   "feasible_share", "repair_fallbacks", "repaired", "defects", "elapsed_s")
 EVAL_COLUMNS = ("evaluation", "generation", "cost", "feasible", "status")
 
-#: Largest relative difference of the refined re-peel's Psi (2 n_el_h, du_max / 2) from the
+#: Largest relative difference of the refined re-peel's Psi (2 n_el_h, accuracy / 2) from the
 #: run's re-peel for the mesh to count as converged (``summary["refined_check"]``).
 REFINED_CHECK_LIMIT = 0.005
 
@@ -302,7 +304,7 @@ class _Spec:
             warnings.simplefilter("ignore", UserWarning)  # reported by the loader already
             space = problem_space(p)
         kw = dict(contact_length=p["contact_length"], n_el_h=n_el_h_of(p),
-                  solver_options=solver_options(p), backend=p["backend"], runner=runner,
+                  solver_options=solver_options(p), runner=runner,
                   repair=self.algorithm == "cmaes")
         if self.multi:
             return ThreeObjectivePeelProblem(space, **kw)
@@ -725,13 +727,12 @@ def _shape_description(S, H, W, problem):
             f"W = {W[-1]:.1f} at the tip")
 
 
-def _peel(problem, X_eval, *, snapshot_u=(), n_el_h=None, du_max=None):
+def _peel(problem, X_eval, *, snapshot_u=(), n_el_h=None, accuracy=None):
     """Peel one design with the problem's settings (optionally refined)."""
     job = problem.job(X_eval)
     opts = dict(job.solver_options)
-    if du_max is not None:
-        opts["du_max"] = du_max
-        opts.pop("du_min", None)
+    if accuracy is not None:
+        opts["accuracy"] = accuracy
     job = job._replace(solver_options=opts, n_el_h=n_el_h or job.n_el_h)
     setup = peel_setup(*job)
     if snapshot_u:
@@ -769,10 +770,17 @@ def _parameters(spec, problem):
             "V_max": float(p["V_max"]),
             "contact_length": float(problem.contact_length),
             "n_el_opt": int(p["n_el_opt"]), "n_el_h": int(problem.n_el_h),
-            "du_max": float(p["solver"]["du_max"]), "length": float(L),
+            "accuracy": _effective(p, "accuracy"), "du_max": _effective(p, "du_max"),
+            "length": float(L),
             "H_min": p["H_min"], "H_max": p["H_max"], "W_min": p["W_min"], "W_max": p["W_max"],
             "H_curv_max": p["H_curv_max"], "W_curv_max": p["W_curv_max"],
-            "backend": p["backend"], "solver_options": solver_options(p)}
+            "solver_options": solver_options(p)}
+
+
+def _effective(problem, name):
+    """The solver option ``name`` a peel of ``problem`` uses (its value, else the default)."""
+    v = problem["solver"].get(name)
+    return float(getattr(Solver, name) if v is None else v)
 
 
 def _final_population(out, algorithm):
@@ -848,8 +856,8 @@ def _refined_check(spec, summary, progress):
         what = (f"Psi differs by {100 * delta:+.3f} %" if delta is not None else
                 f"the refined peel did not detach ({ref.get('status')})")
         progress(f"[{spec.label}] warning: refined re-peel check failed: at n_el_h = "
-                 f"{ref['n_el_h']}, du_max = {ref['du_max']:g} {what} (limit "
-                 f"{100 * REFINED_CHECK_LIMIT:g} %): the mesh or the load step is too coarse "
+                 f"{ref['n_el_h']}, accuracy = {ref['accuracy']:g}: {what} (limit "
+                 f"{100 * REFINED_CHECK_LIMIT:g} %): the mesh or the accuracy is too coarse "
                  "for this design")
 
 
@@ -929,21 +937,20 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
     }
     if spec.output.get("refine_check"):
         n2 = 2 * problem.n_el_h
-        du2 = 0.5 * float(spec.problem["solver"]["du_max"])
-        opts2 = {k: v for k, v in problem.solver_options.items() if k != "du_min"}
-        opts2["du_max"] = du2
+        acc2 = 0.5 * _effective(spec.problem, "accuracy")
+        opts2 = dict(problem.solver_options, accuracy=acc2)
+        refined = {"n_el_h": n2, "accuracy": acc2}
         try:
-            ref2 = reference_energies(space.length, n2, opts2, problem.backend)
-            res2, _ = _peel(problem, X, n_el_h=n2, du_max=du2)
+            ref2 = reference_energies(space.length, n2, opts2)
+            res2, _ = _peel(problem, X, n_el_h=n2, accuracy=acc2)
             if res2.status == "detached":
                 psi2 = float(weighted_cost(*_norm(res2, ref2), c_p, c_c))
-                summary["refined"] = {"n_el_h": n2, "du_max": du2, "psi": psi2,
-                                      "rel_diff": (psi2 - psi) / psi}
+                summary["refined"] = {**refined, "psi": psi2, "rel_diff": (psi2 - psi) / psi}
             else:
-                summary["refined"] = {"n_el_h": n2, "du_max": du2, "psi": None,
-                                      "rel_diff": None, "status": res2.status}
+                summary["refined"] = {**refined, "psi": None, "rel_diff": None,
+                                      "status": res2.status}
         except ValueError as exc:
-            summary["refined"] = {"n_el_h": n2, "du_max": du2, "psi": None, "rel_diff": None,
+            summary["refined"] = {**refined, "psi": None, "rel_diff": None,
                                   "status": str(exc)}
         _refined_check(spec, summary, progress)
     bench = spec.output.get("compare_benchmark")
@@ -951,8 +958,7 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
         h, w = bench
         Sb, Hb, Wb, c_H = benchmark_shape(h, w)
         bjob = PeelJob(tuple(map(float, Hb)), tuple(map(float, Wb)), float(space.length),
-                       problem.contact_length, problem.n_el_h, dict(problem.solver_options),
-                       problem.backend)
+                       problem.contact_length, problem.n_el_h, dict(problem.solver_options))
         rb = simulate(peel_setup(*bjob).with_options(snapshot_u=tuple(snaps)))
         eb, ib, cb = _norm(rb, ref)
         arrays.update(_curve_arrays("benchmark/", rb))
@@ -1133,7 +1139,8 @@ def _run_pareto(cfg, out, runner, resume, progress, source, quick, allow=False):
     for w, (_, s) in zip(placed, weighted):
         wp = s["parameters"]
         w["settings_differ"] = any(wp.get(k) != ours.get(k) for k in
-                                   ("n_el_opt", "n_el_h", "du_max", "V_max", "contact_length"))
+                                   ("n_el_opt", "n_el_h", "accuracy", "du_max", "V_max",
+                                    "contact_length"))
     study = {"name": cfg["name"], "kind": "pareto", "status": "finished",
              "description": cfg.get("description", ""), "quick": quick,
              "reference_point": list(HV_REFERENCE),
@@ -1274,7 +1281,6 @@ def _run_benchmark(cfg, out, workers, progress, source, quick):
     p = cfg["problem"]
     options = dict(solver_options(p))
     options["n_elements"] = int(p["n_el_h"]) if p.get("n_el_h") is not None else 200
-    options["backend"] = p["backend"]
     t0 = time.perf_counter()
     rows = run_benchmark(out, workers=workers, progress=progress, **options)
     meta = json.loads((out / "benchmark.json").read_text())

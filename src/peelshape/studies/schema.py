@@ -15,9 +15,13 @@ allowed values, unit dimension, meaning); it is appended to this docstring as Ma
 (``help(peelshape.studies.schema)``) and printed by ``peelshape schema``.
 
 ``--quick`` first applies built-in rules (:data:`QUICK_RULES`), then the file's ``quick:``
-section: n_el_opt <= 10, n_el_h = 4 n_el_opt, du_max >= 0.5, generations <= 3,
-max_evaluations <= 40, seeds and members cut to the first few, small populations
-(:data:`QUICK_POPULATIONS`); the benchmark runs on 40 FE elements with du_max 0.5.
+section: n_el_opt <= 10, n_el_h = 4 n_el_opt, du_max >= 0.5 (where one is set),
+generations <= 3, max_evaluations <= 40, seeds and members cut to the first few, small
+populations (:data:`QUICK_POPULATIONS`); the benchmark runs on 40 FE elements.
+
+Keys of earlier versions of the schema are in :data:`REMOVED_KEYS`: a file that still gives
+one is refused with a message saying why it went, unless it gives the value that now holds
+anyway (the key is then ignored with a warning).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["KINDS", "Field", "FIELDS", "FIELD_BY_PATH", "REQUIRED", "QUICK_RULES",
+__all__ = ["KINDS", "Field", "FIELDS", "FIELD_BY_PATH", "REQUIRED", "REMOVED_KEYS", "QUICK_RULES",
            "QUICK_POPULATIONS", "PROBLEM_SOLVER_KEYS", "SINGLE_ALGORITHMS",
            "CHECK_ALGORITHMS", "PARETO_ALGORITHMS", "COMPARISON_ALGORITHMS", "BENCHMARK_FAMILIES",
            "field_default", "schema_table"]
@@ -161,19 +165,20 @@ _PROBLEM = [
        low=0.0, low_open=True, dimension="curvature"),
     _f("problem.W_curv_max", "float", 7.0 / 16.0, "curvature bound W''_max", kinds=PEEL,
        low=0.0, low_open=True, dimension="curvature"),
-    _f("problem.backend", "str", "numba", "simulator backend", kinds=PEEL | {"benchmark"},
-       choices=("numba", "numpy")),
 ]
 
 _SOLVER_KINDS = PEEL | {"benchmark"}
 _SOLVER = [
-    _f("problem.solver.du_max", "float", 0.1, "largest load step", kinds=_SOLVER_KINDS,
-       low=0.0, low_open=True, dimension="length"),
-    _f("problem.solver.du_min", "float", None, "smallest load step (null: du_max / 64)",
-       kinds=_SOLVER_KINDS, nullable=True, low=0.0, low_open=True, allowed="<= du_max",
-       dimension="length"),
-    _f("problem.solver.tolerance", "float", None, "Newton tolerance (null: 1e-7)",
-       kinds=_SOLVER_KINDS, nullable=True, low=0.0, low_open=True, dimension="force"),
+    _f("problem.solver.accuracy", "float", None,
+       "accuracy of the peel: energy-balance defect per load step / Pi_c, fold bracket "
+       "(null: 1e-3)", kinds=_SOLVER_KINDS, nullable=True,
+       allowed="the range peelshape.simulate.Solver accepts"),
+    _f("problem.solver.du_max", "float", None,
+       "cap on the load step; accuracy sets the steps (null: 5)", kinds=_SOLVER_KINDS,
+       nullable=True, low=0.0, low_open=True, dimension="length"),
+    _f("problem.solver.tolerance", "float", None,
+       "Newton tolerance, relative to the force scale w_adh * mean width (null: 4e-8)",
+       kinds=_SOLVER_KINDS, nullable=True, low=0.0, low_open=True),
     _f("problem.solver.u_max", "float", None, "budget: largest lift (null: 300)",
        kinds=_SOLVER_KINDS, nullable=True, low=0.0, low_open=True, dimension="length"),
     _f("problem.solver.max_steps", "int", None, "budget: load steps (null: 20000)",
@@ -198,6 +203,13 @@ _SOLVER = [
 PROBLEM_SOLVER_KEYS = tuple(f.path.rsplit(".", 1)[1] for f in _SOLVER)
 
 _NAME_RULE = "letters, digits, _ . - only"
+
+#: Keys of earlier schema versions: path -> (the value that is still accepted, with a
+#: ConfigWarning that the key is obsolete; why the key went).  Any other value is refused.
+REMOVED_KEYS = {
+    "problem.backend": ("numba", "the peel has one, compiled implementation"),
+    "problem.solver.du_min": (None, "problem.solver.accuracy sets the load steps"),
+}
 
 FIELDS = [
     _f("kind", "str", "optimize", "what the study does", choices=KINDS),
@@ -253,7 +265,8 @@ FIELDS = [
     _f("output.snapshot_fractions", "list[float]", [0.0, 0.2, 0.4, 0.6, 0.8, 0.95],
        "lifts u / u_inf of the deformed shapes stored by the best re-peel", kinds=PEEL,
        low=0.0, high=1.5),
-    _f("output.refine_check", "bool", True, "re-peel the best with 2 n_el_h and du_max / 2",
+    _f("output.refine_check", "bool", True,
+       "re-peel the best with 2 n_el_h and accuracy / 2 (reference strip likewise)",
        kinds=PEEL),
     _f("output.log_evaluations", "bool", {"comparison": True, "*": False},
        "write evaluations.csv (every evaluation's cost, in order)", kinds=PEEL),

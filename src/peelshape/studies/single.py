@@ -71,8 +71,7 @@ def run_settings(folder):
     except (OSError, ValueError, KeyError, TypeError):
         return None
     out = {"n_el_h": par.get("n_el_h"), "contact_length": par.get("contact_length"),
-           "solver_options": dict(par.get("solver_options") or {}),
-           "backend": par.get("backend", "numba"), "source": str(p)}
+           "solver_options": dict(par.get("solver_options") or {}), "source": str(p)}
     if par.get("c_p") is not None:
         out.update(c_p=par["c_p"], c_c=par["c_c"])
     if s.get("best_psi") is not None:
@@ -82,7 +81,7 @@ def run_settings(folder):
 
 
 def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=None,
-             backend=None, c_p=None, c_c=None, snapshot_fractions=SNAPSHOT_FRACTIONS,
+             c_p=None, c_c=None, snapshot_fractions=SNAPSHOT_FRACTIONS,
              use_run_settings=True):
     """Peel the design of ``path`` and write ``peel.json`` and ``peel.npz`` into ``out_dir``.
 
@@ -98,9 +97,7 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
         ``L_c``; None: the run's, else 0.5 L.
     solver_options : dict or None
         :class:`~peelshape.simulate.Solver` / :class:`~peelshape.simulate.Adhesion` fields
-        (e.g. ``{"du_max": 0.1}``), merged over the run's.
-    backend : str or None
-        ``"numba"`` (default) or ``"numpy"``.
+        (e.g. ``{"accuracy": 1e-4}``), merged over the run's.
     c_p, c_c : float or None
         Weights of Psi; None: the run's, else 1.
     snapshot_fractions : sequence of float
@@ -127,11 +124,10 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
                          f"mesh must contain the design nodes), got {n_el_h}")
     Lc = float(contact_length if contact_length is not None
                else base.get("contact_length") or 0.5 * L)
-    backend = backend or base.get("backend", "numba")
     c_p = float(c_p if c_p is not None else base.get("c_p", 1.0))
     c_c = float(c_c if c_c is not None else base.get("c_c", 1.0))
-    job = (tuple(map(float, H)), tuple(map(float, W)), L, Lc, n_el_h, opts, backend)
-    ref = reference_energies(L, n_el_h, opts, backend)
+    job = (tuple(map(float, H)), tuple(map(float, W)), L, Lc, n_el_h, opts)
+    ref = reference_energies(L, n_el_h, opts)
     first = simulate(peel_setup(*job))
     snaps = sorted({round(f * first.u_detach, 9) for f in snapshot_fractions})
     res = simulate(peel_setup(*job).with_options(snapshot_u=tuple(snaps))) if snaps else first
@@ -142,7 +138,7 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
     summary = {
         "design": str(path), "status": res.status, "reason": res.reason,
         "settings": {"n_el_opt": n_el_opt, "n_el_h": n_el_h, "length": L,
-                     "contact_length": Lc, "solver_options": opts, "backend": backend,
+                     "contact_length": Lc, "solver_options": opts,
                      "c_p": c_p, "c_c": c_c,
                      "from_run": base.get("source")},
         "psi": psi, "ext_norm": float(e), "int_norm": float(i), "c_norm": float(c),
@@ -153,7 +149,8 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
                "Pi_c [1e-18 J]": _E_L0_3_IN_1E18_J * res.contact_energy,
                "P_max [nN]": _E_L0_2_IN_NN * res.max_peel_force, "u_inf [nm]": res.u_detach},
         "reference": {"Pi_ext": ref[0], "Pi_int_max": ref[1], "Pi_c": ref[2]},
-        "counts": {"n_steps": res.n_steps, "n_snaps": res.n_snaps, "n_newton": res.n_newton},
+        "counts": {"n_steps": res.n_steps, "n_snaps": res.n_snaps, "n_newton": res.n_newton,
+                   "n_rejected": res.n_rejected},
         "units": {"length": "L0 = 1 nm", "energy": "E*L0^3 = 2e-18 J",
                   "force": "E*L0^2 = 2 nN", "normalised energies, psi": "dimensionless"},
     }
