@@ -187,8 +187,9 @@ class Solver:
     n_elements         200           FE elements on [0, L]
     accuracy           1e-3          the one accuracy knob (see
                                      :mod:`peelshape.solve.driver`): energy-balance
-                                     defect per step <= accuracy * Pi_c; the fold (u_inf)
-                                     bracketed to accuracy * max(u, 1)
+                                     defect per step <= accuracy * Pi_c, P(u) and
+                                     Pi_int(u) resolved to accuracy relative, the fold
+                                     (u_inf) bracketed to accuracy * max(u, 1) / 10
     du_max             5.0           cap on the load step (accuracy sets the steps)
     growth             2.0           largest step growth after an easy step
     easy_iterations    4             a step that converged in at most this many

@@ -21,10 +21,13 @@ trapezoid rule (no stored energy to take it from).
   step grows or shrinks by ``(accuracy * Pi_c / defect)^(1/3)`` (at most ``growth``, and
   only after an easy Newton solve), capped at ``du_max``.  For the non-conservative modes the
   defect is estimated from the curvature of P(u);
+- the steps also keep the extrapolating predictor's miss near :data:`PREDICTOR_MISS`, so that
+  Newton needs two or three corrections; near a fold they shrink by themselves;
 - a step whose Newton solve fails is halved and the failed lift kept as the upper end of a
   bracket: the fold (the limit point at which the branch ends) is located by bisection to
-  ``accuracy * max(u, 1)``; there the strip snaps and a relaxation finds where it lands.
-  ``u_inf`` is the middle of the final bracket;
+  ``FOLD_SHARE * accuracy * max(u, 1)`` (a tenth of the accuracy); there the strip snaps and a
+  relaxation finds where it lands.  ``u_inf`` is the middle of the final bracket, and
+  ``Pi_ext^inf`` the work up to it;
 - the maxima ``Pi_int^max`` and ``P_max`` are refined by a parabola through the sampled maximum
   and its neighbours on the same branch (:func:`path_maxima`).
 
@@ -509,6 +512,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             status = FAIL_UMAX
             break
         n_steps += 1
+        if u + du > u_max:
+            du = u_max - u          # the budget's lift is reached, not overshot
         u_new = u + du
         n_used = n_hist
         have, solved = _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model,
