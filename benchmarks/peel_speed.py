@@ -1,12 +1,13 @@
 """Median wall time of the reference-strip peel (H = 25, W = 150, n_el^h = 200, default
-accuracy) on one core, fast (numba) backend.
+accuracy) on one core; with ``--design best_design.csv`` the peel of a design given as
+columns S,H,W (e.g. the committed 4.2 optimum, peeled as its study peels it: n_el_h 200).
 
 Warm-up (and, with a cold cache, compilation) is excluded; at least 5 repetitions.  The
 process is pinned to one core (``--core``, default the last one): unpinned, the scheduler's
 migrations between the two cores of this machine spread the median by +-15 %.
 The last line is ``reference_peel_median_s=<seconds>``.
 
-    python benchmarks/peel_speed.py [--repeat 15] [--backend numba]
+    python benchmarks/peel_speed.py [--repeat 15] [--design FILE.csv] [--accuracy A]
 """
 
 from __future__ import annotations
@@ -27,14 +28,22 @@ from peelshape import PeelSetup, Strip, simulate  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=15)
-    ap.add_argument("--backend", default="numba", choices=("numba", "numpy"))
+    ap.add_argument("--design", default=None, help="a CSV with columns S,H,W")
+    ap.add_argument("--accuracy", type=float, default=None)
     ap.add_argument("--core", type=int, default=None, help="core to pin to (default: last)")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         cores = sorted(os.sched_getaffinity(0))
         os.sched_setaffinity(0, {args.core if args.core is not None else cores[-1]})
     repeat = max(5, args.repeat)
-    setup = PeelSetup(Strip.uniform(), backend=args.backend)
+    if args.design:
+        import numpy as np
+        d = np.genfromtxt(args.design, delimiter=",", names=True, comments="#")
+        setup = PeelSetup(Strip(tuple(d["H"]), tuple(d["W"]), float(d["S"][-1])))
+    else:
+        setup = PeelSetup(Strip.uniform())
+    if args.accuracy is not None:
+        setup = setup.with_options(accuracy=args.accuracy)
     t = time.perf_counter()
     r = simulate(setup)                       # warm-up (compiles or loads the cache)
     warm = time.perf_counter() - t
@@ -46,7 +55,8 @@ def main():
     med = statistics.median(times)
     pinned = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "-"
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores (pinned to {pinned}), Python "
-          f"{platform.python_version()}, backend {args.backend}")
+          f"{platform.python_version()}; {args.design or 'reference strip'}, accuracy "
+          f"{setup.solver.accuracy:g}")
     print(f"warm-up (incl. compile or cache load): {warm:.2f} s")
     print(f"peel: {r.status}, Pi_ext = {r.external_work:.4f}, Pi_int_max = "
           f"{r.max_internal_energy:.4f}, u_inf = {r.u_detach:.3f}")
