@@ -55,7 +55,7 @@ MAX_EXTRAPOLATION = 8
 PRESCRIBED = 1
 # Newton reuses the factorization of its last tangent (a chord step) while the residual
 # contracts at least this much per iteration, and refactors otherwise.
-CHORD_CONTRACTION = 0.0
+CHORD_CONTRACTION = 0.01
 # ... and gives up (the step is halved) when, from the fourth iteration on, the residual
 # contracts less than this: a converging Newton iteration is far faster by then.
 NEWTON_STALL = 0.3
