@@ -120,19 +120,23 @@ def test_default_accuracy_against_a_tightly_converged_peel(shape):
 def test_mesh_and_tolerance_convergence(shape):
     """Pi_ext^inf, Pi_int^max, u_inf: the accuracy halved moves them by < 0.05 %, the FE mesh
     doubled (200 -> 400 elements) by < 0.5 %, and the changes from one mesh doubling to the
-    next (100 -> 800) fall at an order between 1.1 and 3 (measured 1.3 to 2.1: the moving peel
+    next (100 -> 800) fall at an order between 1.3 and 2.5 (measured 1.5 to 1.8: the moving peel
     front keeps them from the clean h^2 of the beam alone)."""
     setup = benchmark_setup(*shape)[0]
     base = simulate(setup)
     half = simulate(setup.with_options(accuracy=5e-4))
-    meshes = [simulate(setup.with_options(n_elements=n)) for n in (100, 200, 400, 800)]
+    # the mesh sequence tightly converged in the load steps (accuracy 1e-5), so that the
+    # solver's error (~1e-4 relative at the default) does not blur the mesh's
+    meshes = [simulate(setup.with_options(n_elements=n, accuracy=1e-5))
+              for n in (100, 200, 400, 800)]
     for name in ("external_work", "max_internal_energy", "u_detach"):
         assert getattr(half, name) == pytest.approx(getattr(base, name), rel=5e-4), name
         v = np.array([getattr(r, name) for r in meshes])
         assert v[2] == pytest.approx(v[1], rel=5e-3), name
+        assert getattr(base, name) == pytest.approx(v[1], rel=5e-4), name
         d = np.abs(np.diff(v))
         order = np.polyfit(np.log([1.0, 0.5, 0.25]), np.log(d), 1)[0]   # d ~ h^order
-        assert 1.1 < order < 3.0, (name, v)
+        assert 1.3 < order < 2.5, (name, v)
 
 
 def test_a_strip_scaled_in_width_peels_alike():
