@@ -145,3 +145,23 @@ def test_cmaes_without_constraints_needs_no_repair():
     alg = make_algorithm("cmaes", GACheckProblem(), {"n_gen": 3, "pop_size": 4})
     res = minimize(GACheckProblem(), alg, seed=1)
     assert np.isfinite(res.F[0])
+
+
+def test_generations_and_n_gen_count_the_same_run():
+    """A study's generations = N is the option n_gen = N + 1: the same generations run."""
+    from peelshape.algorithms.registry import generations_termination
+    from peelshape.problems.check import GACheckProblem
+
+    ends = []
+    for options, termination in (({"n_gen": 4}, None), ({}, generations_termination(3))):
+        problem = GACheckProblem()
+        alg = make_algorithm("paper_ga", problem, dict(options, n_total=6, n_child=2, n_new=0,
+                                                       n_mut=1))
+        kw = {} if termination is None else {"termination": termination}
+        alg.setup(problem, seed=1, **kw)
+        loops = 0
+        while alg.has_next():
+            alg.next()
+            loops += 1
+        ends.append((loops, alg.n_gen, float(alg.opt.get("F")[0, 0])))
+    assert ends[0] == ends[1] and ends[0][0] == 4  # the initial population and 3 generations

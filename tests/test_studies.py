@@ -398,6 +398,11 @@ def test_bad_config_gives_one_clear_line(body, expected, tmp_path):
     ("algorithm: {name: nsga2}\n", "algorithm.name = 'nsga2': not allowed"),
     ("algorithm: {options: {n_totl: 5}}\n", "did you mean 'n_total'"),
     ("algorithm: {options: {n_total: 5}}\n", "n_total must exceed"),
+    # one generation count: generations (pymoo's n_gen would be generations + 1)
+    ("algorithm: {options: {n_gen: 400}}\n",
+     "algorithm.options.n_gen = 400: not an option in a study: give the study's 'generations'"),
+    ("kind: comparison\nalgorithms: [{name: ga, options: {n_gen: 5}}]\n",
+     "algorithms[0].options.n_gen = 5: not an option in a study"),
     ("seeds: [1, 2]\n", "seeds: not used by a study of kind 'optimize'"),
     ("problem: {n_el_h: 33}\n", "must be a multiple of n_el_opt"),
     ("problem: {contact_length: 300}\n", "(0, L]"),
@@ -437,6 +442,18 @@ def test_loader_rejects(body, expected):
         resolve_config(parse_yaml(body, "t.yaml"), source="t.yaml")
     msg = str(info.value)
     assert "\n" not in msg and expected in msg, msg
+
+
+def test_n_gen_in_a_hand_built_config_is_refused_before_any_peel(tmp_path):
+    """generations: N and n_gen: N differ by one (pymoo counts the initial population), and the
+    study's termination would override n_gen: a config built without the loader is refused."""
+    from peelshape.studies.runner import RunError
+
+    cfg = load_config(write_yaml(tmp_path / "c.yaml", "generations: 2\n"), quick=True)
+    cfg["algorithm"]["options"]["n_gen"] = 3
+    with pytest.raises(RunError, match="n_gen = 3: not an option in a study.*'generations'"):
+        run_study(cfg, tmp_path / "run", progress=None, quick=True)
+    assert not (tmp_path / "run").exists()
 
 
 def test_quantities_with_units_are_converted(tmp_path):

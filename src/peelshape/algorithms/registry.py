@@ -28,9 +28,12 @@ and single- and multi-objective runs share their variation operators.
 
 Seeds are not options: pass them to ``pymoo.optimize.minimize(..., seed=...)`` (or
 ``algorithm.setup(problem, seed=...)``); every operator draws from pymoo's ``random_state``.
-The common option ``n_gen`` sets a generation-count termination (pymoo counts the initial
-population as generation 1); without it the algorithm keeps its own default (PaperGA: the
-paper's 400 generations; pymoo's defaults otherwise) unless ``minimize`` is given one.
+The common option ``n_gen`` sets a generation-count termination in pymoo's count, which
+includes the initial population: ``n_gen = N`` is the initial population and N - 1 generations,
+so it is ``generations + 1`` (:func:`generations_termination`); without it the algorithm keeps
+its own default (PaperGA: the paper's 400 generations; pymoo's defaults otherwise) unless
+``minimize`` is given one. Study files have no ``n_gen`` option: their ``generations`` (the
+generations after the initial population) is the one count (the loader refuses ``n_gen``).
 """
 
 from __future__ import annotations
@@ -58,7 +61,8 @@ from peelshape.operators import (
     PaperSampling,
 )
 
-__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "SIZE_OPTIONS", "make_algorithm"]
+__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "SIZE_OPTIONS", "generations_termination",
+           "make_algorithm"]
 
 
 class _Described:
@@ -196,6 +200,13 @@ def _check_sizes(name, defaults, options):
 #: name -> allowed option names (``n_gen`` for all).
 ALGORITHM_OPTIONS = {name: tuple(sorted(set(d) | {"n_gen"}))
                      for name, (_, d, _) in ALGORITHMS.items()}
+
+
+def generations_termination(generations):
+    """The termination after ``generations`` generations following the initial population
+    (a study's ``generations``; the option ``n_gen = generations + 1``: pymoo counts the
+    initial population as generation 1)."""
+    return MaximumGenerationTermination(int(generations) + 1)
 
 
 def make_algorithm(name, problem, options=None):

@@ -397,6 +397,10 @@ def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
     for key, value in options.items():
         p = f"{path}.{key}"
         ln = lines.get(key, line)
+        if key == "n_gen":  # one generation count: pymoo's n_gen would be generations + 1
+            ctx.fail(p, "not an option in a study: give the study's 'generations' (the "
+                        "generations after the initial population; n_gen = generations + 1)",
+                     value, ln)
         if key not in defaults:
             _unknown(ctx, p, key, sorted(defaults), ln)
         d = defaults[key]

@@ -292,11 +292,12 @@ class _Spec:
 
     def termination(self):
         from pymoo.termination.max_eval import MaximumFunctionCallTermination
-        from pymoo.termination.max_gen import MaximumGenerationTermination
+
+        from ..algorithms.registry import generations_termination
 
         if self.max_evaluations is not None:
             return MaximumFunctionCallTermination(int(self.max_evaluations))
-        return MaximumGenerationTermination(int(self.generations) + 1)  # pymoo counts from 1
+        return generations_termination(self.generations)
 
     def build_problem(self, runner):
         p = self.problem
@@ -989,9 +990,19 @@ def _finish(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
 # ---------------------------------------------------------------------------------------------
 
 
+def _refuse_n_gen(options, label):
+    """A study counts ``generations`` only: an ``n_gen`` option (pymoo's count, one more) would
+    be overridden by the study's termination, so it is refused (the loader does so too)."""
+    if "n_gen" in (options or {}):
+        raise RunError(f"[{label}] algorithm option n_gen = {options['n_gen']!r}: not an option "
+                       "in a study: give the study's 'generations' (the generations after the "
+                       "initial population; n_gen = generations + 1)")
+
+
 def _spec_from(cfg, *, label, objectives="weighted", algorithm=None, options=None, seed=None,
                source=None, quick=False, config=None, max_evaluations=None, generations=None):
     alg = cfg.get("algorithm", {})
+    _refuse_n_gen(options if options is not None else alg.get("options"), label)
     return _Spec(label=label, study=cfg["name"], description=cfg.get("description", ""),
                  problem=cfg["problem"], objectives=objectives,
                  algorithm=algorithm or alg["name"],
@@ -1226,17 +1237,18 @@ def _run_check(cfg, out, progress, source, quick):
         return read_summary(out)
     write_text_atomic(out / "config.yaml", dump_config(cfg, source=source, quick=quick))
     # the check takes well under a second per seed: no checkpoints, a killed check restarts
-    from pymoo.termination.max_gen import MaximumGenerationTermination
+    from ..algorithms.registry import generations_termination
 
     t0 = time.perf_counter()
     alg_cfg = cfg["algorithm"]
+    _refuse_n_gen(alg_cfg["options"], cfg["name"])
     seeds = {}
     tol = float(cfg["check_tolerance"])
     for seed in cfg["seeds"]:
         problem = GACheckProblem()
         algorithm = make_algorithm(alg_cfg["name"], problem, dict(alg_cfg["options"]))
-        algorithm.setup(problem, termination=MaximumGenerationTermination(
-            int(cfg["generations"]) + 1), seed=int(seed))
+        algorithm.setup(problem, termination=generations_termination(cfg["generations"]),
+                        seed=int(seed))
         rec = {"best_x": [], "best_cost": [], "rel_error": []}
         best = (math.inf, None)
         while algorithm.has_next():
