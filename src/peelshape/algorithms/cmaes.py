@@ -135,6 +135,10 @@ class CMAES(Algorithm):
 
     _RESERVED = ("randn", "seed", "verbose", "verb_log", "verb_disp", "verb_filenameprefix")
 
+    #: It has no repair hook: the problem repairs every sample before evaluating it
+    #: (:func:`require_repair`; the registry entry builds the problem so).
+    problem_repairs = True
+
     def __init__(self, sigma=0.1, pop_size=None, restarts=0, n_x0=1,
                  filter_half_width=DEFAULT_FILTER_HALF_WIDTH, max_tries=DEFAULT_MAX_TRIES,
                  cma_options=None, output=None, **kwargs):

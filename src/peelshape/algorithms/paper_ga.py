@@ -288,6 +288,13 @@ class PaperGA(Algorithm):
 
     # ---- log -----------------------------------------------------------------------------
 
+    def repair_counts(self, off, totals):
+        """``(fallbacks, repaired, totals)`` of the last generation (the registry's
+        :func:`~peelshape.algorithms.registry.repair_counts`): the retry budgets exhausted
+        (docs/model.md §5); the operators keep the bounds, so nothing is repaired."""
+        log = self.data.get("generation_log") or [{}]
+        return int(sum(log[-1].get("fallbacks", {}).values())), 0, None
+
     def _record(self, mutants_discarded):
         p = self._pending
         for key, value in p["fallbacks"].items():

@@ -39,7 +39,9 @@ generations after the initial population) is the one count (the loader refuses `
 from __future__ import annotations
 
 import numbers
+from typing import Callable, NamedTuple
 
+import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2 as _PymooNSGA2
 from pymoo.algorithms.moo.nsga3 import NSGA3 as _PymooNSGA3
 from pymoo.algorithms.soo.nonconvex.de import DE as _PymooDE
@@ -61,8 +63,8 @@ from peelshape.operators import (
     PaperSampling,
 )
 
-__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "SIZE_OPTIONS", "generations_termination",
-           "make_algorithm"]
+__all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "AlgorithmEntry", "SIZE_OPTIONS",
+           "generations_termination", "make_algorithm", "problem_repairs", "repair_counts"]
 
 
 class _Described:
@@ -159,22 +161,38 @@ def _nsga3(problem, o):
 _SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
 _PAPER_VARIATION = {"mu_abs": 0.05, "mu_rel": 0.25, "mu": 0.01}
 
-#: name -> (builder, default options, objectives: "single", "multi" or an exact count).
+class AlgorithmEntry(NamedTuple):
+    """One registry entry (a plain ``(builder, defaults, objectives)`` tuple works too)."""
+
+    builder: Callable
+    defaults: dict
+    #: "single", "multi" or "any"
+    objectives: str
+    #: Whether the problem must repair the genomes itself before evaluating them (the peel
+    #: problems' ``repair=True``): the algorithm has no repair hook (CMA-ES).
+    problem_repairs: bool = False
+
+
+def _entry(name):
+    return AlgorithmEntry(*ALGORITHMS[name])
+
+
+#: name -> :class:`AlgorithmEntry` (builder, default options, objectives, problem_repairs).
 ALGORITHMS = {
-    "paper_ga": (_paper_ga, {"n_total": 100, "n_child": 20, "n_new": 36, "n_mut": 4,
+    "paper_ga": AlgorithmEntry(_paper_ga, {"n_total": 100, "n_child": 20, "n_new": 36, "n_mut": 4,
                              **_PAPER_VARIATION, "discard_cost": 1e30, **_SAMPLING}, "single"),
-    "ga": (_ga, {"pop_size": 100, "n_offsprings": None, "crossover_prob": 0.9,
+    "ga": AlgorithmEntry(_ga, {"pop_size": 100, "n_offsprings": None, "crossover_prob": 0.9,
                  "crossover_eta": 15.0, "mutation_eta": 20.0, "eliminate_duplicates": True,
                  **_SAMPLING}, "single"),
-    "de": (_de, {"pop_size": 100, "variant": "DE/rand/1/bin", "CR": 0.3, "F": 0.5,
+    "de": AlgorithmEntry(_de, {"pop_size": 100, "variant": "DE/rand/1/bin", "CR": 0.3, "F": 0.5,
                  **_SAMPLING}, "single"),
-    "pso": (_pso, {"pop_size": 25, "w": 0.9, "c1": 2.0, "c2": 2.0, "adaptive": True,
+    "pso": AlgorithmEntry(_pso, {"pop_size": 25, "w": 0.9, "c1": 2.0, "c2": 2.0, "adaptive": True,
                    **_SAMPLING}, "single"),
-    "cmaes": (_cmaes, {"sigma": 0.1, "pop_size": None, "restarts": 0, "n_x0": 1,
-                       **_SAMPLING}, "single"),
-    "nsga2": (_nsga2, {"pop_size": 100, "n_offsprings": None, **_PAPER_VARIATION,
+    "cmaes": AlgorithmEntry(_cmaes, {"sigma": 0.1, "pop_size": None, "restarts": 0, "n_x0": 1,
+                       **_SAMPLING}, "single", problem_repairs=CMAES.problem_repairs),
+    "nsga2": AlgorithmEntry(_nsga2, {"pop_size": 100, "n_offsprings": None, **_PAPER_VARIATION,
                        "eliminate_duplicates": True, **_SAMPLING}, "any"),
-    "nsga3": (_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
+    "nsga3": AlgorithmEntry(_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
                        **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
 }
 
@@ -198,8 +216,56 @@ def _check_sizes(name, defaults, options):
 
 
 #: name -> allowed option names (``n_gen`` for all).
-ALGORITHM_OPTIONS = {name: tuple(sorted(set(d) | {"n_gen"}))
-                     for name, (_, d, _) in ALGORITHMS.items()}
+ALGORITHM_OPTIONS = {name: tuple(sorted(set(entry[1]) | {"n_gen"}))
+                     for name, entry in ALGORITHMS.items()}
+
+
+def problem_repairs(name):
+    """Whether algorithm ``name`` needs a problem that repairs genomes itself (``repair=True``):
+    the registry entry says so (:attr:`AlgorithmEntry.problem_repairs`), not the caller."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; allowed: {sorted(ALGORITHMS)}")
+    return bool(_entry(name).problem_repairs)
+
+
+def repair_counts(algorithm, off, totals):
+    """Repairs of the last generation: ``(fallbacks, repaired, totals)``.
+
+    ``fallbacks``: last resorts (PaperGA: retry budgets exhausted, docs/model.md §5; a
+    :class:`~peelshape.operators.DesignRepair`: curvature shrinks or volume moves; a problem
+    that repairs: the same for its repair of ``off``); ``repaired``: designs a repair changed.
+    An algorithm with its own count has a ``repair_counts(off, totals)`` method (PaperGA).
+
+    Parameters
+    ----------
+    algorithm : pymoo.core.algorithm.Algorithm
+        After a generation (``algorithm.off`` its evaluated offspring).
+    off : pymoo.core.population.Population or None
+        This generation's evaluated individuals.
+    totals : tuple of int
+        Running counts of the repair operator as returned last time (``(0, 0)`` at first).
+
+    Returns
+    -------
+    tuple
+        ``fallbacks``, ``repaired`` and the new running counts (None: nothing to keep).
+    """
+    own = getattr(algorithm, "repair_counts", None)
+    if own is not None:
+        return own(off, totals)
+    rep = getattr(algorithm, "repair", None)
+    if hasattr(rep, "n_shrunk") and hasattr(rep, "n_repaired"):  # DesignRepair counts its own
+        now = (rep.n_shrunk, rep.n_repaired)
+        return now[0] - totals[0], now[1] - totals[1], now
+    problem = algorithm.problem
+    if getattr(problem, "repair", False) and off is not None and len(off):
+        from peelshape.operators.kernels import repair_designs
+
+        X = np.asarray(off.get("X"), dtype=float)
+        ok = np.all(np.isfinite(X), axis=1)
+        res = repair_designs(problem.design_space, X[ok]) if np.any(ok) else None
+        return (res.n_shrunk if res else 0), (res.n_repaired if res else 0), None
+    return 0, 0, None
 
 
 def generations_termination(generations):
@@ -243,7 +309,7 @@ def make_algorithm(name, problem, options=None):
     """
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; allowed: {sorted(ALGORITHMS)}")
-    builder, defaults, objectives = ALGORITHMS[name]
+    builder, defaults, objectives = _entry(name)[:3]
     options = {} if options is None else options
     if not isinstance(options, dict):
         raise ValueError(f"options must be a dict or None, got {options!r}")

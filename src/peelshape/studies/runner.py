@@ -300,13 +300,15 @@ class _Spec:
         return generations_termination(self.generations)
 
     def build_problem(self, runner):
+        from ..algorithms.registry import problem_repairs
+
         p = self.problem
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # reported by the loader already
             space = problem_space(p)
         kw = dict(contact_length=p["contact_length"], n_el_h=n_el_h_of(p),
                   solver_options=solver_options(p), runner=runner,
-                  repair=self.algorithm == "cmaes")
+                  repair=problem_repairs(self.algorithm))
         if self.multi:
             return ThreeObjectivePeelProblem(space, **kw)
         return WeightedPeelProblem(space, p["c_p"], p["c_c"], **kw)
@@ -348,27 +350,15 @@ def _record_of(pop, i):
 
 
 def _repair_counts(algorithm, state, off):
-    """(fallbacks, repaired) of this generation (the log.csv columns of the module docstring)."""
-    from ..algorithms.paper_ga import PaperGA
-    from ..operators import DesignRepair
-    from ..operators.kernels import repair_designs
+    """(fallbacks, repaired) of this generation (the log.csv columns of the module docstring);
+    the algorithm side counts (:func:`peelshape.algorithms.registry.repair_counts`)."""
+    from ..algorithms.registry import repair_counts
 
-    if isinstance(algorithm, PaperGA):
-        log = algorithm.data.get("generation_log") or [{}]
-        return int(sum(log[-1].get("fallbacks", {}).values())), 0
-    rep = getattr(algorithm, "repair", None)
-    if isinstance(rep, DesignRepair):
-        prev = state.get("repair_counts", (0, 0))
-        now = (rep.n_shrunk, rep.n_repaired)
-        state["repair_counts"] = now
-        return now[0] - prev[0], now[1] - prev[1]
-    problem = algorithm.problem
-    if getattr(problem, "repair", False) and off is not None and len(off):
-        X = np.asarray(off.get("X"), dtype=float)
-        ok = np.all(np.isfinite(X), axis=1)
-        res = repair_designs(problem.design_space, X[ok]) if np.any(ok) else None
-        return (res.n_shrunk if res else 0), (res.n_repaired if res else 0)
-    return 0, 0
+    fallbacks, repaired, totals = repair_counts(algorithm, off,
+                                                state.get("repair_counts", (0, 0)))
+    if totals is not None:
+        state["repair_counts"] = totals
+    return fallbacks, repaired
 
 
 def _nondominated(F):
