@@ -166,7 +166,7 @@ def test_peel_rejects_a_bad_file_in_one_line(tmp_path):
 
 
 def test_archive_keeps_every_non_dominated_point_once():
-    from peelshape.studies.runner import _empty_archive, update_archive
+    from peelshape.studies.population import empty_archive as _empty_archive, update_archive
 
     a = _empty_archive(2)
     F1 = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])  # the third dominated
@@ -227,16 +227,16 @@ def test_progress_rate_leaves_the_set_up_out(monkeypatch, tmp_path):
     """The set-up (the reference peel, where a first run compiles) is not in the rate."""
     import time
 
-    from peelshape.studies import runner
+    from peelshape.studies import loop, runner
     from peelshape.studies.config import load_config
 
-    build = runner._Spec.build_problem
+    build = loop.RunSpec.build_problem
 
     def slow_build(self, r):
         time.sleep(5.0)  # a stand-in for the ~40 s compile of a first run
         return build(self, r)
 
-    monkeypatch.setattr(runner._Spec, "build_problem", slow_build)
+    monkeypatch.setattr(loop.RunSpec, "build_problem", slow_build)
     cfg_path = tmp_path / "c.yaml"
     cfg_path.write_text("kind: optimize\ngenerations: 0\n")
     lines = []

@@ -734,7 +734,7 @@ def test_defects_among_failed_designs_are_counted_and_reported(tmp_path, monkeyp
 
 
 def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
-    from peelshape.studies import runner
+    from peelshape.studies import finish
 
     cfg = load_config(write_yaml(tmp_path / "r.yaml", "kind: optimize\ngenerations: 1\n"),
                       quick=True)
@@ -744,7 +744,7 @@ def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
     assert check["limit"] == 0.005 and check["delta"] == s["refined"]["rel_diff"]
     assert check["passed"] == (abs(check["delta"]) <= 0.005)
     assert any("refined re-peel check failed" in line for line in lines) != check["passed"]
-    monkeypatch.setattr(runner, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
+    monkeypatch.setattr(finish, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
     lines = []
     s = run_study(cfg, tmp_path / "fail", progress=lines.append, quick=True)
     assert s["refined_check"]["passed"] is False and s["refined_check"]["limit"] == 1e-300

@@ -1,0 +1,366 @@
+"""The end of one optimisation run, as named steps: the final population, the best design
+(the front's for three objectives), its re-peel, the optional refined re-peel check and the
+benchmark comparison, then ``best_peel.npz``, ``report.md`` and ``summary.json`` (last)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from ..geometry import benchmark_shape
+from ..problems.peel import PeelJob, peel_setup, reference_energies, weighted_cost
+from ..provenance import provenance
+from ..simulate import Solver, simulate
+from . import report
+from .checkpoint import write_text_atomic
+from .common import UNITS, RunError, machine_description, write_json
+from .config import solver_options
+from .population import (HV_REFERENCE, empty_archive, evaluated_X, front_indices, hypervolume,
+                         record_of)
+from .tables import write_csv
+
+__all__ = ["REFINED_CHECK_LIMIT", "finish_run"]
+
+#: Largest relative difference of the refined re-peel's Psi (2 n_el_h, accuracy / 2) from the
+#: run's re-peel for the mesh to count as converged (``summary["refined_check"]``).
+REFINED_CHECK_LIMIT = 0.005
+
+
+_FRONT_UNITS = ("# units: normalised energies, F = (-ext_norm, int_norm, -c_norm), psi_11 "
+                "(Psi at c_p = c_c = 1) and volume_ratio dimensionless; u_inf in L0 = 1 nm")
+
+
+def _tip_x_ratio(H, length):
+    """X(L) / L of the reference configuration: dX = sqrt(dS² - dY²), Y = r_eq + H / 2."""
+    H = np.asarray(H, dtype=float)
+    L_e = length / (len(H) - 1)
+    slope = np.diff(H) / L_e / 2.0
+    return float(np.sum(L_e * np.sqrt(np.maximum(1.0 - slope**2, 0.0))) / length)
+
+
+def _shape_description(S, H, W, problem):
+    L = problem["length"]
+    Lc = problem["contact_length"] if problem["contact_length"] is not None else 0.5 * L
+    adh = S >= L - Lc - 1e-9
+    i_w = int(np.argmax(W))
+    return (f"H = {H[0]:.1f} at the pulled end, {H[-1]:.1f} at the tip (H_min "
+            f"{problem['H_min']:g}); mean H {H[~adh].mean():.1f} on the non-adhesive part, "
+            f"{H[adh].mean():.1f} on the adhesive part; W peaks at S = {S[i_w] / L:.2f} L "
+            f"(W = {W[i_w]:.1f}; the adhesive part starts at S = {(L - Lc) / L:.2f} L), "
+            f"W = {W[-1]:.1f} at the tip")
+
+
+def _peel(problem, X_eval, *, snapshot_u=(), n_el_h=None, accuracy=None):
+    """Peel one design with the problem's settings (optionally refined)."""
+    job = problem.job(X_eval)
+    opts = dict(job.solver_options)
+    if accuracy is not None:
+        opts["accuracy"] = accuracy
+    job = job._replace(solver_options=opts, n_el_h=n_el_h or job.n_el_h)
+    setup = peel_setup(*job)
+    if snapshot_u:
+        setup = setup.with_options(snapshot_u=tuple(snapshot_u))
+    return simulate(setup), job
+
+
+def _norm(result, ref):
+    return (result.external_work / ref[0], result.max_internal_energy / ref[1],
+            result.contact_energy / ref[2])
+
+
+def _curve_arrays(prefix, result):
+    arrays = {f"{prefix}u": np.asarray(result.u), f"{prefix}P": np.asarray(result.peel_force),
+              f"{prefix}Pi_int": np.asarray(result.internal_energy),
+              f"{prefix}Pi_adh": np.asarray(result.adhesion_energy)}
+    for j, snap in enumerate(result.snapshots):
+        arrays[f"{prefix}snapshot/{j}/u"] = np.array(snap.u)
+        arrays[f"{prefix}snapshot/{j}/axis"] = snap.axis
+        arrays[f"{prefix}snapshot/{j}/lower"] = snap.lower_surface
+    for key, attr in (("Pi_ext", "external_work"), ("Pi_int_max", "max_internal_energy"),
+                      ("Pi_c", "contact_energy"), ("u_inf", "u_detach"),
+                      ("P_max", "max_peel_force")):
+        arrays[f"{prefix}{key}"] = np.array(float(getattr(result, attr)))
+    arrays[f"{prefix}status"] = np.array(result.status)
+    return arrays
+
+
+def _parameters(spec, problem):
+    p = spec.problem
+    L = p["length"]
+    return {"objectives": "three" if spec.multi else "weighted",
+            "c_p": float(p["c_p"]) if not spec.multi else None,
+            "c_c": float(p["c_c"]) if not spec.multi else None,
+            "V_max": float(p["V_max"]),
+            "contact_length": float(problem.contact_length),
+            "n_el_opt": int(p["n_el_opt"]), "n_el_h": int(problem.n_el_h),
+            "accuracy": _effective(p, "accuracy"), "du_max": _effective(p, "du_max"),
+            "length": float(L),
+            "H_min": p["H_min"], "H_max": p["H_max"], "W_min": p["W_min"], "W_max": p["W_max"],
+            "H_curv_max": p["H_curv_max"], "W_curv_max": p["W_curv_max"],
+            "solver_options": solver_options(p)}
+
+
+def _effective(problem, name):
+    """The solver option ``name`` a peel of ``problem`` uses (its value, else the default)."""
+    v = problem["solver"].get(name)
+    return float(getattr(Solver, name) if v is None else v)
+
+
+def _final_population(out, algorithm):
+    pop = algorithm.pop
+    arrays = {"X": np.asarray(pop.get("X"), dtype=float),
+              "X_eval": evaluated_X(pop), "F": np.asarray(pop.get("F"), dtype=float),
+              "CV": np.asarray(pop.get("CV"), dtype=float)}
+    G = pop.get("G")
+    if G is not None and np.asarray(G).dtype != object:
+        arrays["G"] = np.asarray(G, dtype=float)
+    arrays["units"] = np.array("X, X_eval: nodal H then W in L0 = 1 nm; F: Psi or "
+                               "(-ext_norm, int_norm, -c_norm), dimensionless; G, CV: "
+                               "normalised constraint values")
+    np.savez_compressed(out / "population.npz", **arrays)
+
+
+def _write_front(out, spec, algorithm):
+    """front.csv / front_designs.npz of a three-objective run; returns (rows, best index)."""
+    pop = algorithm.pop
+    idx = front_indices(pop)
+    F = np.asarray(pop.get("F"), dtype=float)[idx]
+    Xe = evaluated_X(pop)[idx]
+    space = algorithm.problem.design_space
+    rows = []
+    for k, i in enumerate(idx):
+        e, it, c = -F[k, 0], F[k, 1], -F[k, 2]
+        rows.append({"index": k, "F_1": float(F[k, 0]), "F_2": float(F[k, 1]),
+                     "F_3": float(F[k, 2]), "ext_norm": float(e), "int_norm": float(it),
+                     "c_norm": float(c), "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
+                     "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
+                     "u_inf": float(pop[int(i)].get("u_inf"))})
+    cols = ("index", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm", "psi_11",
+            "volume_ratio", "u_inf")
+    write_csv(out / "front.csv", _FRONT_UNITS, cols, rows)
+    np.savez_compressed(out / "front_designs.npz", X_eval=Xe, F=F,
+                        units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
+    best = int(np.argmin([r["psi_11"] for r in rows])) if rows else None
+    return rows, idx, best
+
+
+def _write_archive(out, algorithm, state):
+    """archive_front.csv / archive_designs.npz: every non-dominated feasible design evaluated
+    (:func:`update_archive`); returns (size, hypervolume)."""
+    archive = state.get("archive") or empty_archive(algorithm.problem.n_var)
+    space = algorithm.problem.design_space
+    F, Xe = archive["F"], archive["X_eval"]
+    rows = []
+    for k in range(len(F)):
+        e, it, c = -F[k, 0], F[k, 1], -F[k, 2]
+        rows.append({"index": k, "evaluation": int(archive["evaluation"][k]),
+                     "F_1": float(F[k, 0]), "F_2": float(F[k, 1]), "F_3": float(F[k, 2]),
+                     "ext_norm": float(e), "int_norm": float(it), "c_norm": float(c),
+                     "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
+                     "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
+                     "u_inf": float(archive["u_inf"][k])})
+    cols = ("index", "evaluation", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm",
+            "psi_11", "volume_ratio", "u_inf")
+    write_csv(out / "archive_front.csv", _FRONT_UNITS + "; evaluation: 1-based count", cols,
+              rows)
+    np.savez_compressed(out / "archive_designs.npz", X_eval=Xe, F=F,
+                        evaluation=archive["evaluation"],
+                        units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
+    return len(F), hypervolume(F)
+
+
+def _refined_check(spec, summary, progress):
+    """``summary["refined_check"]`` from ``summary["refined"]``; a failure is printed."""
+    ref = summary["refined"]
+    delta = ref["rel_diff"]
+    passed = delta is not None and abs(delta) <= REFINED_CHECK_LIMIT
+    summary["refined_check"] = {"delta": delta, "limit": REFINED_CHECK_LIMIT, "passed": passed}
+    if not passed:
+        what = (f"Psi differs by {100 * delta:+.3f} %" if delta is not None else
+                f"the refined peel did not detach ({ref.get('status')})")
+        progress(f"[{spec.label}] warning: refined re-peel check failed: at n_el_h = "
+                 f"{ref['n_el_h']}, accuracy = {ref['accuracy']:g}: {what} (limit "
+                 f"{100 * REFINED_CHECK_LIMIT:g} %): the mesh or the accuracy is too coarse "
+                 "for this design")
+
+
+def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress):
+    """The end of a run, step by step (the files of kind ``optimize`` in
+    :mod:`peelshape.studies.kinds`); returns the summary written to ``summary.json``."""
+    problem = algorithm.problem
+    _final_population(out, algorithm)
+    best, best_psi_run, (c_p, c_c), extra = _best_of_run(spec, out, algorithm, state)
+    X = best["X_eval"]
+    _write_best_design(out, problem.design_space, X)
+    res, psi, arrays, snaps = _repeel(spec, problem, best, c_p, c_c)
+    summary = _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra)
+    if spec.output.get("refine_check"):
+        summary["refined"] = _refined_repeel(spec, problem, X, psi, c_p, c_c)
+        _refined_check(spec, summary, progress)
+    if spec.output.get("compare_benchmark"):
+        summary["benchmark"] = _benchmark_comparison(spec, problem, res, snaps, c_p, c_c,
+                                                     arrays)
+    np.savez_compressed(out / "best_peel.npz", **arrays)
+    summary["wall_s"] = round(elapsed0 + time.perf_counter() - t_start, 3)
+    _paper_comparison(spec, summary)
+    write_text_atomic(out / "report.md", report.run_report(summary))
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _best_of_run(spec, out, algorithm, state):
+    """The run's best design: the best found (weighted), or the final front's member with the
+    least Psi at c_p = c_c = 1 (three objectives; ``front.csv`` and the archive files are
+    written here).
+
+    Returns
+    -------
+    tuple
+        ``best`` (record of :func:`.population.record_of`), its Psi in the run, ``(c_p, c_c)``
+        of the Psi the best design is judged by, summary keys of the front (or ``{}``).
+    """
+    problem = algorithm.problem
+    if not spec.multi:
+        best = state["best"]
+        if best is None:
+            raise RunError(f"[{spec.label}] no feasible design was found")
+        return best, float(best["F"][0]), (problem.c_p, problem.c_c), {}
+    rows, idx, k = _write_front(out, spec, algorithm)
+    if k is None:
+        raise RunError(f"[{spec.label}] no feasible design in the final population")
+    best = record_of(algorithm.pop, int(idx[k]))
+    n_arch, hv_arch = _write_archive(out, algorithm, state)
+    extra = {"n_nondominated": len(rows),
+             "hypervolume": hypervolume([[r["F_1"], r["F_2"], r["F_3"]] for r in rows]),
+             "archive_size": n_arch, "archive_hypervolume": hv_arch,
+             "archive_from_generation": state.get("archive_from_generation", 0),
+             "hv_reference": list(HV_REFERENCE)}
+    return best, rows[k]["psi_11"], (1.0, 1.0), extra
+
+
+def _write_best_design(out, space, X):
+    """``best_design.csv``: fixed form, full precision."""
+    H, W = space.split(X)
+    write_csv(out / "best_design.csv", None, ["S", "H", "W"],
+              [{"S": s, "H": h, "W": w} for s, h, w in zip(space.nodes, H, W)])
+
+
+def _repeel(spec, problem, best, c_p, c_c):
+    """The best design once more, with snapshots at fractions of its u_inf.
+
+    Returns
+    -------
+    tuple
+        The :class:`~peelshape.simulate.PeelResult`, its Psi (``c_p``, ``c_c``), the arrays of
+        ``best_peel.npz`` and the snapshot displacements.
+    """
+    space = problem.design_space
+    X = best["X_eval"]
+    H, W = space.split(X)
+    u_inf = best["u_inf"] or 0.0
+    snaps = sorted({round(f * u_inf, 9) for f in spec.output["snapshot_fractions"]})
+    res, job = _peel(problem, X, snapshot_u=snaps)
+    ref = problem.reference
+    e, i, c = _norm(res, ref)
+    psi = float(weighted_cost(e, i, c, c_p, c_c))
+    arrays = _curve_arrays("", res)
+    arrays.update({"S": space.nodes, "H": np.asarray(H), "W": np.asarray(W),
+                   "reference": np.array(ref),
+                   "units": np.array(json.dumps(UNITS))})
+    return res, psi, arrays, snaps
+
+
+def _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra):
+    """``summary.json`` of the run (the fixed keys and more; ``wall_s`` is set last)."""
+    problem = algorithm.problem
+    space = problem.design_space
+    X = best["X_eval"]
+    H, W = space.split(X)
+    S = space.nodes
+    ref = problem.reference
+    e, i, c = _norm(res, ref)
+    return {
+        "study": spec.study, "label": spec.label, "kind": "pareto" if spec.multi else "optimize",
+        "status": "finished", "description": spec.description,
+        "best_psi": best_psi_run, "ext_norm": float(e), "int_norm": float(i), "c_norm": float(c),
+        "volume_ratio": float(space.volume(X) / space.V_max), "u_inf": float(res.u_detach),
+        "P_max": float(res.max_peel_force), "Pi_ext": float(res.external_work),
+        "Pi_int_max": float(res.max_internal_energy), "Pi_c": float(res.contact_energy),
+        "tip_x_ratio": _tip_x_ratio(H, space.length),
+        "shape_description": _shape_description(S, np.asarray(H), np.asarray(W), spec.problem
+                                                | {"contact_length": problem.contact_length}),
+        "initial_best_psi": (state["rows"][0].get("best_cost") if state["rows"]
+                             and not spec.multi else None),
+        "n_evaluations": int(algorithm.evaluator.n_eval),
+        "generations": len(state["rows"]) - 1,
+        "best_found_in_generation": best.get("generation"),
+        "wall_s": None, "machine": machine_description(),
+        "workers": getattr(runner, "n_workers", 1), "segments": state["segments"],
+        "quick": spec.quick,
+        "parameters": _parameters(spec, problem),
+        "algorithm": {"name": spec.algorithm, "options": spec.options, "seed": spec.seed,
+                      "max_evaluations": spec.max_evaluations},
+        "reference": {"Pi_ext": ref[0], "Pi_int_max": ref[1], "Pi_c": ref[2]},
+        "provenance": provenance(),
+        "provenance_earlier": state.get("provenance_earlier", []),
+        "defects": int(getattr(problem, "n_defects", 0)),
+        "defect_messages": list(getattr(problem, "defect_messages", ())),
+        "repeel": {"psi": psi, "status": res.status,
+                   "rel_diff": abs(psi - best_psi_run) / abs(best_psi_run)},
+        **extra,
+        "units": UNITS,
+    }
+
+
+def _refined_repeel(spec, problem, X, psi, c_p, c_c):
+    """``summary["refined"]``: the design and the reference strip re-peeled with 2 n_el_h and
+    accuracy / 2."""
+    space = problem.design_space
+    n2 = 2 * problem.n_el_h
+    acc2 = 0.5 * _effective(spec.problem, "accuracy")
+    opts2 = dict(problem.solver_options, accuracy=acc2)
+    refined = {"n_el_h": n2, "accuracy": acc2}
+    try:
+        ref2 = reference_energies(space.length, n2, opts2)
+        res2, _ = _peel(problem, X, n_el_h=n2, accuracy=acc2)
+        if res2.status == "detached":
+            psi2 = float(weighted_cost(*_norm(res2, ref2), c_p, c_c))
+            return {**refined, "psi": psi2, "rel_diff": (psi2 - psi) / psi}
+        return {**refined, "psi": None, "rel_diff": None, "status": res2.status}
+    except ValueError as exc:
+        return {**refined, "psi": None, "rel_diff": None, "status": str(exc)}
+
+
+def _benchmark_comparison(spec, problem, res, snaps, c_p, c_c, arrays):
+    """``summary["benchmark"]``: the benchmark shape of ``output.compare_benchmark`` peeled with
+    the run's settings (its curve joins ``arrays`` under ``benchmark/``)."""
+    space = problem.design_space
+    ref = problem.reference
+    h, w = spec.output["compare_benchmark"]
+    Sb, Hb, Wb, c_H = benchmark_shape(h, w)
+    bjob = PeelJob(tuple(map(float, Hb)), tuple(map(float, Wb)), float(space.length),
+                   problem.contact_length, problem.n_el_h, dict(problem.solver_options))
+    rb = simulate(peel_setup(*bjob).with_options(snapshot_u=tuple(snaps)))
+    eb, ib, cb = _norm(rb, ref)
+    arrays.update(_curve_arrays("benchmark/", rb))
+    arrays.update({"benchmark/S": np.asarray(Sb), "benchmark/H": np.asarray(Hb),
+                   "benchmark/W": np.asarray(Wb),
+                   "benchmark/label": np.array(f"(H^({h}), W^({w}))")})
+    return {
+        "shape": [h, w], "c_H": float(c_H), "status": rb.status,
+        "psi": float(weighted_cost(eb, ib, cb, c_p, c_c)) if rb.status == "detached"
+        else None,
+        "ext_norm": float(eb), "int_norm": float(ib), "c_norm": float(cb),
+        "u_inf": float(rb.u_detach),
+        "u_inf_ratio": float(res.u_detach / rb.u_detach) if rb.u_detach > 0 else None}
+
+
+def _paper_comparison(spec, summary):
+    """``summary["paper"]``: the paper's row for these parameters, if it has one."""
+    row = report.paper_row(summary["parameters"]) if not spec.multi else None
+    if row:
+        summary["paper"] = {k: row[k] for k in ("section", "volume_ratio", "ext_norm",
+                                                "int_norm", "c_norm", "best_psi", "psi_derived")}
+        summary["paper"]["source"] = "Mergel, Sauer & Saxena 2014, Sect. 4 (docs/validation.md §2)"

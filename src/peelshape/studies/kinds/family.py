@@ -1,0 +1,43 @@
+"""Kind ``family``: one ``optimize`` run per member in ``out/<member>/``; ``study.json`` (last)
+and ``report.md``."""
+
+from __future__ import annotations
+
+import time
+
+from ...provenance import provenance
+from .. import report
+from ..checkpoint import write_text_atomic
+from ..common import (SUMMARY_KEYS, UNITS, machine_description, read_summary, study_started,
+                      write_json)
+from ..config import member_configs
+from ..loop import run_optimisation, spec_from
+
+#: Peels go to the context's runner (process pool or Dask).
+USES_RUNNER = True
+
+
+def run(cfg, out, context):
+    """One optimize run per member into ``out/<member>/``; returns ``study.json``'s content."""
+    progress, source, quick = context.progress, context.source, context.quick
+    if study_started(out, cfg, source, quick, resume=context.resume):
+        progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
+        return read_summary(out / "study.json")
+    t0 = time.perf_counter()
+    members = []
+    for name, mcfg in member_configs(cfg):
+        spec = spec_from(mcfg, label=f"{cfg['name']}/{name}", source=source, quick=quick,
+                          config=mcfg)
+        members.append((name, run_optimisation(spec, out / name, context)))
+    study = {"name": cfg["name"], "kind": "family", "status": "finished",
+             "description": cfg.get("description", ""), "quick": quick,
+             "wall_s": round(sum(s["wall_s"] for _, s in members), 3),
+             "wall_s_this_session": round(time.perf_counter() - t0, 3),
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "members": [{"name": n, "folder": n, **{k: s.get(k) for k in SUMMARY_KEYS
+                                                       if k != "machine"},
+                          "paper": s.get("paper")} for n, s in members]}
+    write_text_atomic(out / "report.md", report.family_report(study, members))
+    write_json(out / "study.json", study)
+    return study
+

@@ -1,0 +1,148 @@
+"""Kind ``pareto``: one three-objective run per algorithm in ``out/<label>/`` (also
+``front.csv``, ``front_designs.npz``); ``study.json`` (last) places the weighted optima of
+``weighted_results`` against the fronts; ``report.md``."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ...provenance import provenance
+from .. import report
+from ..checkpoint import write_text_atomic
+from ..common import UNITS, machine_description, read_summary, study_started, sub_config, write_json
+from ..loop import run_optimisation, spec_from
+from ..population import HV_REFERENCE
+from ..tables import csv_rows
+
+__all__ = ["place_against_fronts", "run"]
+
+#: Peels go to the context's runner (process pool or Dask).
+USES_RUNNER = True
+
+
+def _weighted_optima(folder):
+    """Summaries of the weighted runs in a family results folder: list of (name, summary)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    out = []
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+        s = read_summary(sub)
+        if s and s.get("status") == "finished" and all(k in s for k in ("ext_norm", "int_norm",
+                                                                        "c_norm")):
+            out.append((sub.name, s))
+    return out
+
+
+
+def place_against_fronts(weighted, fronts):
+    """Distance and dominance of weighted optima against fronts (docs/model.md §4 F space).
+
+    Parameters
+    ----------
+    weighted : list of (name, summary)
+    fronts : dict label -> ndarray (k, 3) of F
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``c_p``, ``c_c``, ``F``, ``against`` {label: {distance, dominated,
+        dominates}}; distances with every objective scaled by its range over all fronts and
+        weighted optima.
+    """
+    pts = [np.array([-s["ext_norm"], s["int_norm"], -s["c_norm"]]) for _, s in weighted]
+    allF = [f for f in fronts.values() if len(f)] + ([np.array(pts)] if pts else [])
+    if not allF:
+        return []
+    stack = np.vstack(allF)
+    scale = np.ptp(stack, axis=0)
+    scale[scale <= 0] = 1.0
+    out = []
+    for (name, s), f in zip(weighted, pts):
+        entry = {"name": name, "c_p": s["parameters"]["c_p"], "c_c": s["parameters"]["c_c"],
+                 "F": f.tolist(), "against": {}}
+        for label, FF in fronts.items():
+            if not len(FF):
+                continue
+            d = np.sqrt((((FF - f) / scale) ** 2).sum(axis=1))
+            dominated = bool(np.any(np.all(FF <= f, axis=1) & np.any(FF < f, axis=1)))
+            dominates = int(np.count_nonzero(np.all(f <= FF, axis=1) & np.any(f < FF, axis=1)))
+            entry["against"][label] = {"distance": float(d.min()), "dominated": dominated,
+                                       "dominates_front_points": dominates}
+        out.append(entry)
+    return out
+
+
+
+def _hv_history(folder, n_samples=6):
+    """Hypervolume against evaluations from a three-objective run's ``log.csv``:
+    ``[[evaluations, hypervolume, n_nondominated], ...]`` at about ``n_samples`` generations
+    spread over the run (first and last included)."""
+    path = Path(folder) / "log.csv"
+    if not path.exists():
+        return []
+    rows = list(csv_rows(path))
+    if not rows:
+        return []
+    pick = sorted(set(np.linspace(0, len(rows) - 1, n_samples).round().astype(int).tolist()))
+    return [[int(rows[i]["evaluations"]), float(rows[i]["hypervolume"]),
+             int(rows[i]["n_nondominated"])] for i in pick]
+
+
+
+def _read_front_F(folder):
+    rows = list(csv_rows(Path(folder) / "front.csv"))
+    return np.array([[float(r["F_1"]), float(r["F_2"]), float(r["F_3"])] for r in rows]) \
+        if rows else np.zeros((0, 3))
+
+
+
+def run(cfg, out, context):
+    """One three-objective run per algorithm; returns ``study.json``'s content."""
+    progress, source, quick = context.progress, context.source, context.quick
+    if study_started(out, cfg, source, quick, resume=context.resume):
+        progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
+        return read_summary(out / "study.json")
+    t0 = time.perf_counter()
+    runs = []
+    for a in cfg["algorithms"]:
+        sub = sub_config(cfg, kind="optimize", name=f"{cfg['name']}.{a['label']}",
+                          algorithm={"name": a["name"], "options": a["options"]})
+        spec = spec_from(cfg, label=f"{cfg['name']}/{a['label']}", objectives="three",
+                          algorithm=a["name"], options=a["options"], source=source,
+                          quick=quick, config=sub)
+        runs.append((a["label"], run_optimisation(spec, out / a["label"], context)))
+    fronts = {label: _read_front_F(out / label) for label, _ in runs}
+    weighted = _weighted_optima(cfg["weighted_results"])
+    placed = place_against_fronts(weighted, fronts)
+    ours = runs[0][1]["parameters"] if runs else {}
+    for w, (_, s) in zip(placed, weighted):
+        wp = s["parameters"]
+        w["settings_differ"] = any(wp.get(k) != ours.get(k) for k in
+                                   ("n_el_opt", "n_el_h", "accuracy", "du_max", "V_max",
+                                    "contact_length"))
+    study = {"name": cfg["name"], "kind": "pareto", "status": "finished",
+             "description": cfg.get("description", ""), "quick": quick,
+             "reference_point": list(HV_REFERENCE),
+             # relative to the study folder: committed results name no machine's paths
+             "weighted_results": os.path.relpath(cfg["weighted_results"], out),
+             "wall_s": round(sum(s["wall_s"] for _, s in runs), 3),
+             "wall_s_this_session": round(time.perf_counter() - t0, 3),
+             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
+                                "hypervolume": s["hypervolume"],
+                                "archive_size": s.get("archive_size"),
+                                "archive_hypervolume": s.get("archive_hypervolume"),
+                                "n_evaluations": s["n_evaluations"], "wall_s": s["wall_s"],
+                                "best_psi": s["best_psi"],
+                                "hv_history": _hv_history(out / label)} for label, s in runs},
+             "weighted_optima": placed}
+    write_text_atomic(out / "report.md", report.pareto_report(
+        study, list(study["fronts"].items()), placed))
+    write_json(out / "study.json", study)
+    return study
+
