@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from peelshape.geometry import CONSTRAINT_RTOL, DesignSpace, volume
+from peelshape.problems.peel import PeelProblem, WeightedPeelProblem
 from peelshape.studies import schema
 from peelshape.studies.config import (ConfigError, load_config, parse_yaml, resolve_config,
                                       solver_options)
@@ -404,10 +405,10 @@ def test_bad_config_gives_one_clear_line(body, expected, tmp_path):
     ("kind: comparison\nalgorithms: [{name: ga, options: {n_gen: 5}}]\n",
      "algorithms[0].options.n_gen = 5: not an option in a study"),
     ("seeds: [1, 2]\n", "seeds: not used by a study of kind 'optimize'"),
-    ("problem: {n_el_h: 33}\n", "must be a multiple of n_el_opt"),
+    ("problem: {n_el_h: 33}\n", "problem.n_el_h = 33: must be a positive integer multiple of n_el_opt"),
     ("problem: {contact_length: 300}\n", "(0, L]"),
     ("problem: {V_max: 100 nm}\n", "units of volume"),
-    ("problem: {H_min: 50}\n", "must be < H_max"),
+    ("problem: {H_min: 50}\n", "problem.H_min = 50.0: must be > 0 and < H_max"),
     ("problem: {c_p: 0, c_c: 0}\n", "must not both be 0"),
     ("problem: {c_p: true}\n", "got a boolean"),
     ("problem:\n  c_p: 1\n  c_p: 2\n", "given twice"),
@@ -454,6 +455,27 @@ def test_n_gen_in_a_hand_built_config_is_refused_before_any_peel(tmp_path):
     with pytest.raises(RunError, match="n_gen = 3: not an option in a study.*'generations'"):
         run_study(cfg, tmp_path / "run", progress=None, quick=True)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("body, build", [
+    ("problem:\n  V_max: 1000\n", lambda: DesignSpace(V_max=1000.0)),
+    ("problem:\n  H_min: 50\n", lambda: DesignSpace(H_min=50.0)),
+    ("problem:\n  n_el_h: 33\n", lambda: PeelProblem.check_mesh(DesignSpace(), None, 33)),
+    ("problem:\n  contact_length: 300\n",
+     lambda: PeelProblem.check_mesh(DesignSpace(), 300.0, None)),
+    ("problem:\n  c_p: 0\n  c_c: 0\n", lambda: WeightedPeelProblem.check_weights(0.0, 0.0)),
+])
+def test_problem_rules_are_stated_by_the_objects(body, build):
+    """The loader's message is the object's own, with the file, line and key in front."""
+    with pytest.raises(ValueError) as own:
+        build()
+    with pytest.raises(ConfigError) as info:
+        resolve_config(parse_yaml(body, "t.yaml"), source="t.yaml")
+    msg, rule = str(info.value), str(own.value)
+    key = rule.split(" ", 1)[0]
+    assert msg.startswith(f"t.yaml line 2: problem.{key} = "), msg
+    rest = rule[len(key) + 1:] if rule[len(key) + 1:].startswith("must ") else rule
+    assert rest.split(", got")[0] in msg, (msg, rule)
 
 
 def test_quantities_with_units_are_converted(tmp_path):

@@ -342,8 +342,23 @@ class PeelProblem(Problem):
         not detach with these options.
     """
 
-    def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
-                 solver_options=None, runner=None, repair=False):
+    @staticmethod
+    def check_mesh(space=None, contact_length=None, n_el_h=None):
+        """The design space, contact length and FE mesh of a problem, checked and resolved
+        (the rules of the constructor's arguments ``space``, ``contact_length``, ``n_el_h``;
+        no peel is run, so a config loader can check them early).
+
+        Returns
+        -------
+        tuple
+            ``(space, contact_length, n_el_h)`` with the defaults filled (``L / 2``,
+            ``4 n_el_opt``).
+
+        Raises
+        ------
+        ValueError
+            Naming the argument, the value and what is allowed.
+        """
         space = DesignSpace() if space is None else space
         if not isinstance(space, DesignSpace):
             raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
@@ -361,6 +376,11 @@ class PeelProblem(Problem):
             raise ValueError(f"n_el_h must be a positive integer multiple of n_el_opt = "
                              f"{space.n_el_opt} (the FE mesh must contain the design nodes), "
                              f"got {n_el_h!r}")
+        return space, contact_length, n_el_h
+
+    def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
+                 solver_options=None, runner=None, repair=False):
+        space, contact_length, n_el_h = self.check_mesh(space, contact_length, n_el_h)
         solver_options = {} if solver_options is None else solver_options
         if not isinstance(solver_options, dict):
             raise ValueError(f"solver_options must be a dict, got {solver_options!r}")
@@ -385,7 +405,7 @@ class PeelProblem(Problem):
         self.repair = repair
         # in the main process, before the problem is sent anywhere (docs/model.md §4); also
         # validates the options through the simulator's own checks
-        ref = reference_energies(L, self.n_el_h, self.solver_options)
+        ref = reference_energies(float(space.length), self.n_el_h, self.solver_options)
         self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
         super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=space.n_constr + 1,
                          xl=space.xl, xu=space.xu)
@@ -533,13 +553,24 @@ class WeightedPeelProblem(PeelProblem):
     ...                               solver_options={"accuracy": 1e-2})  # doctest: +SKIP
     """
 
-    def __init__(self, space=None, c_p=1.0, c_c=1.0, **kwargs):
+    @staticmethod
+    def check_weights(c_p, c_c):
+        """``(c_p, c_c)`` as floats, checked (the constructor's rule, without a peel).
+
+        Raises
+        ------
+        ValueError
+            A weight that is not a finite number >= 0, or both 0.
+        """
         c_p = _check_weight("c_p", c_p)
         c_c = _check_weight("c_c", c_c)
         if c_p == 0 and c_c == 0:
             raise ValueError("c_p and c_c must not both be 0 (got c_p=0, c_c=0): the cost "
                              "would reward the internal energy alone, i.e. the least strip")
-        self.c_p, self.c_c = c_p, c_c
+        return c_p, c_c
+
+    def __init__(self, space=None, c_p=1.0, c_c=1.0, **kwargs):
+        self.c_p, self.c_c = self.check_weights(c_p, c_c)
         super().__init__(space, n_obj=1, **kwargs)
 
     def _objectives(self, ext_norm, int_norm, c_norm):

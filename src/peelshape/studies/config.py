@@ -476,43 +476,44 @@ def _check_solver(solver, path, ctx, lines):
             ctx.fail(f"{path}.solver.{key}", msg, value, lines.get(key))
 
 
+def _own_rule(exc, problem, path, ctx, lines):
+    """Fail with the message of the rule an object states (DesignSpace, PeelProblem), prefixed
+    with the file, the line and the key it names first (``H_min must be ...`` reads
+    ``problem.H_min = 50.0: must be ...``)."""
+    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    key = msg.split(" ", 1)[0]
+    if key not in problem:
+        ctx.fail(path, msg, None, None, show_value=False)
+    rest = msg[len(key) + 1:]
+    if rest.startswith("must "):
+        msg = rest
+    got = f", got {problem[key]!r}"
+    msg = msg[:-len(got)] if msg.endswith(got) else msg
+    ctx.fail(f"{path}.{key}", msg, problem[key], lines.get(key))
+
+
 def _check_problem(problem, path, ctx, kind, lines=None, solver_lines=None):
-    """Cross-field rules of a filled ``problem`` section (``path``: its shown prefix)."""
+    """The rules of a filled ``problem`` section (``path``: its shown prefix), stated once by
+    the objects it builds: :class:`~peelshape.geometry.DesignSpace`,
+    :meth:`PeelProblem.check_mesh <peelshape.problems.peel.PeelProblem.check_mesh>` and
+    :meth:`WeightedPeelProblem.check_weights
+    <peelshape.problems.peel.WeightedPeelProblem.check_weights>` (no peel is run); the loader
+    adds the file, the line and the key."""
+    from ..problems.peel import PeelProblem, WeightedPeelProblem
+
     lines = lines or {}
-
-    def fail(key, message, value):
-        ctx.fail(f"{path}.{key}", message, value, lines.get(key))
-
     _check_solver(problem.get("solver", {}), path, ctx, solver_lines or {})
     if kind == "benchmark":
         return
-    if kind in ("optimize", "family", "comparison") and problem["c_p"] == 0 \
-            and problem["c_c"] == 0:
-        fail("c_c", "c_p and c_c must not both be 0 (Psi would reward the internal energy "
-                    "alone, i.e. the least strip)", problem["c_c"])
-    L = problem["length"]
-    lc = problem["contact_length"]
-    if lc is not None and lc > L:
-        fail("contact_length", f"must be in (0, L] = (0, {L!r}]", lc)
-    for F in ("H", "W"):
-        lo, hi = problem[f"{F}_min"], problem[f"{F}_max"]
-        if not lo < hi:
-            fail(f"{F}_min", f"must be < {F}_max = {hi!r}", lo)
-    v_floor = L * problem["H_min"] * problem["W_min"]
-    if problem["V_max"] < v_floor:
-        fail("V_max", f"must be >= L*H_min*W_min = {L!r}*{problem['H_min']!r}*"
-                      f"{problem['W_min']!r} = {v_floor!r} (no design could satisfy the "
-                      f"volume bound)", problem["V_max"])
-    n_el_h = problem.get("n_el_h")
-    if n_el_h is not None and n_el_h % problem["n_el_opt"]:
-        fail("n_el_h", f"must be a multiple of n_el_opt = {problem['n_el_opt']} (the FE mesh "
-                       f"must contain the design nodes)", n_el_h)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            problem_space(problem)
-        except ValueError as exc:  # any rule of DesignSpace not repeated above
-            ctx.fail(path, str(exc), None, None, show_value=False)
+            if kind in ("optimize", "family", "comparison"):  # the weighted cost
+                WeightedPeelProblem.check_weights(problem["c_p"], problem["c_c"])
+            space = problem_space(problem)
+            PeelProblem.check_mesh(space, problem["contact_length"], problem.get("n_el_h"))
+        except ValueError as exc:
+            _own_rule(exc, problem, path, ctx, lines)
     for w in caught:
         warnings.warn(f"{ctx.source}: {path}.V_max: {w.message}", ConfigWarning, stacklevel=2)
 
