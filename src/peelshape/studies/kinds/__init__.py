@@ -11,22 +11,26 @@ Kinds and what they write (all numbers in L0 / E units, docs/model.md §1; every
     one run in ``out_dir``:
 
     - ``config.yaml``      the resolved config (units in its header)
-    - ``log.csv``          one row per generation (:data:`~peelshape.studies.loop.LOG_COLUMNS`, or
-      :data:`~peelshape.studies.loop.LOG_COLUMNS_MO` for three objectives), first line a ``#`` units comment
+    - ``log.csv``          one row per generation
+      (:data:`~peelshape.studies.loop.LOG_COLUMNS`, or
+      :data:`~peelshape.studies.loop.LOG_COLUMNS_MO` for three objectives), first line a
+      ``#`` units comment
     - ``evaluations.csv``  with ``output.log_evaluations``: every evaluation's cost, in order
     - ``population.npz``   the final population: X, X_eval, F, G, CV
     - ``best_design.csv``  ``S,H,W`` of the best design on the optimisation mesh, repr floats
     - ``best_peel.npz``    the best design peeled once more: u, P, Pi_int, Pi_adh, energies,
       snapshots ``snapshot/j/u|axis|lower``, the design; with ``output.compare_benchmark``
       also ``benchmark/...`` (the benchmark shape's curve)
-    - ``summary.json``     fixed keys (:data:`~peelshape.studies.common.SUMMARY_KEYS`) and more, among them
+    - ``summary.json``     fixed keys (:data:`~peelshape.studies.common.SUMMARY_KEYS`) and
+      more, among them
       ``provenance`` (:func:`peelshape.provenance.provenance`: version, git commit, library
       versions) and ``provenance_earlier`` (those of earlier segments, if a resume was
       allowed across a change), ``defects`` and ``defect_messages`` (peels that raised an
       error: see ``log.csv``), with ``output.refine_check`` ``refined`` (the best design
       re-peeled with 2 n_el_h and accuracy / 2, the reference strip likewise; keys ``n_el_h``,
       ``accuracy``, ``psi``, ``rel_diff``) and ``refined_check`` (``delta``, ``limit`` =
-      :data:`~peelshape.studies.finish.REFINED_CHECK_LIMIT`, ``passed``; a failed check is also printed); written
+      :data:`~peelshape.studies.finish.REFINED_CHECK_LIMIT`, ``passed``; a failed check is
+      also printed); written
       last: its presence with ``"status": "finished"`` marks a finished run
     - ``report.md``        the result next to the paper's (docs/validation.md §2)
     - ``checkpoint.pkl``   every generation; kept at the end (not a result, ignored by git),
@@ -51,15 +55,15 @@ Kinds and what they write (all numbers in L0 / E units, docs/model.md §1; every
 (cumulative), ``best_cost`` (least Psi found so far), ``median_cost`` (median Psi of the
 population's feasible designs), ``feasible_share`` (share of this generation's evaluations with
 CV = 0: geometry within bounds and the peel detached), ``repair_fallbacks`` (PaperGA: retry
-budgets exhausted, docs/model.md §5; GA / DE / PSO: last resorts of the DesignRepair, curvature shrink or
-volume move; CMA-ES: the same for the problem's repair), ``repaired`` (designs a repair
-changed), ``defects`` (peels of this generation that raised an exception other than the
-model's :class:`~peelshape.errors.GeometryError`: program defects, not failed designs; a
-generation whose failures are all defects stops the run with the message, otherwise each is
-reported on the console and counted in ``summary.json``), ``elapsed_s``; for three objectives ``n_nondominated`` and ``hypervolume`` (of the
-population's feasible non-dominated designs, reference point
-:data:`~peelshape.studies.population.HV_REFERENCE`) replace the
-costs.
+budgets exhausted, docs/model.md §5; GA / DE / PSO: last resorts of the DesignRepair, curvature
+shrink or volume move; CMA-ES: the same for the problem's repair; counted by
+:func:`peelshape.algorithms.registry.repair_counts`), ``repaired`` (designs a repair changed),
+``defects`` (peels of this generation that raised an exception other than the model's
+:class:`~peelshape.errors.GeometryError`: program defects, not failed designs; a generation
+whose failures are all defects stops the run with the message, otherwise each is
+reported on the console and counted in ``summary.json``), ``elapsed_s``; for three objectives
+``n_nondominated`` and ``hypervolume`` (of the population's feasible non-dominated designs,
+reference point :data:`~peelshape.studies.population.HV_REFERENCE`) replace the costs.
 
 Composite studies (family, pareto, comparison, benchmark) write ``study.json`` last (with
 ``provenance``); its presence marks them finished. A finished run is never recomputed (it is

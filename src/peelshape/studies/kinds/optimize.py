@@ -1,4 +1,4 @@
-"""Kind ``optimize``: one run in ``out`` (the files are listed in :mod:`peelshape.studies.kinds`)."""
+"""Kind ``optimize``: one run in ``out`` (its files: :mod:`peelshape.studies.kinds`)."""
 
 from __future__ import annotations
 
