@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from peelshape.geometry import CONSTRAINT_RTOL, DesignSpace, volume
+from peelshape.problems.peel import PeelProblem, WeightedPeelProblem
 from peelshape.studies import schema
 from peelshape.studies.config import (ConfigError, load_config, parse_yaml, resolve_config,
                                       solver_options)
@@ -398,11 +399,17 @@ def test_bad_config_gives_one_clear_line(body, expected, tmp_path):
     ("algorithm: {name: nsga2}\n", "algorithm.name = 'nsga2': not allowed"),
     ("algorithm: {options: {n_totl: 5}}\n", "did you mean 'n_total'"),
     ("algorithm: {options: {n_total: 5}}\n", "n_total must exceed"),
+    # one generation count: generations (pymoo's n_gen would be generations + 1)
+    ("algorithm: {options: {n_gen: 400}}\n",
+     "algorithm.options.n_gen = 400: not an option in a study: give the study's 'generations'"),
+    ("kind: comparison\nalgorithms: [{name: ga, options: {n_gen: 5}}]\n",
+     "algorithms[0].options.n_gen = 5: not an option in a study"),
     ("seeds: [1, 2]\n", "seeds: not used by a study of kind 'optimize'"),
-    ("problem: {n_el_h: 33}\n", "must be a multiple of n_el_opt"),
+    ("problem: {n_el_h: 33}\n",
+     "problem.n_el_h = 33: must be a positive integer multiple of n_el_opt"),
     ("problem: {contact_length: 300}\n", "(0, L]"),
     ("problem: {V_max: 100 nm}\n", "units of volume"),
-    ("problem: {H_min: 50}\n", "must be < H_max"),
+    ("problem: {H_min: 50}\n", "problem.H_min = 50.0: must be > 0 and < H_max"),
     ("problem: {c_p: 0, c_c: 0}\n", "must not both be 0"),
     ("problem: {c_p: true}\n", "got a boolean"),
     ("problem:\n  c_p: 1\n  c_p: 2\n", "given twice"),
@@ -437,6 +444,39 @@ def test_loader_rejects(body, expected):
         resolve_config(parse_yaml(body, "t.yaml"), source="t.yaml")
     msg = str(info.value)
     assert "\n" not in msg and expected in msg, msg
+
+
+def test_n_gen_in_a_hand_built_config_is_refused_before_any_peel(tmp_path):
+    """generations: N and n_gen: N differ by one (pymoo counts the initial population), and the
+    study's termination would override n_gen: a config built without the loader is refused."""
+    from peelshape.studies.runner import RunError
+
+    cfg = load_config(write_yaml(tmp_path / "c.yaml", "generations: 2\n"), quick=True)
+    cfg["algorithm"]["options"]["n_gen"] = 3
+    with pytest.raises(RunError, match="n_gen = 3: not an option in a study.*'generations'"):
+        run_study(cfg, tmp_path / "run", progress=None, quick=True)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("body, build", [
+    ("problem:\n  V_max: 1000\n", lambda: DesignSpace(V_max=1000.0)),
+    ("problem:\n  H_min: 50\n", lambda: DesignSpace(H_min=50.0)),
+    ("problem:\n  n_el_h: 33\n", lambda: PeelProblem.check_mesh(DesignSpace(), None, 33)),
+    ("problem:\n  contact_length: 300\n",
+     lambda: PeelProblem.check_mesh(DesignSpace(), 300.0, None)),
+    ("problem:\n  c_p: 0\n  c_c: 0\n", lambda: WeightedPeelProblem.check_weights(0.0, 0.0)),
+])
+def test_problem_rules_are_stated_by_the_objects(body, build):
+    """The loader's message is the object's own, with the file, line and key in front."""
+    with pytest.raises(ValueError) as own:
+        build()
+    with pytest.raises(ConfigError) as info:
+        resolve_config(parse_yaml(body, "t.yaml"), source="t.yaml")
+    msg, rule = str(info.value), str(own.value)
+    key = rule.split(" ", 1)[0]
+    assert msg.startswith(f"t.yaml line 2: problem.{key} = "), msg
+    rest = rule[len(key) + 1:] if rule[len(key) + 1:].startswith("must ") else rule
+    assert rest.split(", got")[0] in msg, (msg, rule)
 
 
 def test_quantities_with_units_are_converted(tmp_path):
@@ -717,7 +757,7 @@ def test_defects_among_failed_designs_are_counted_and_reported(tmp_path, monkeyp
 
 
 def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
-    from peelshape.studies import runner
+    from peelshape.studies import finish
 
     cfg = load_config(write_yaml(tmp_path / "r.yaml", "kind: optimize\ngenerations: 1\n"),
                       quick=True)
@@ -727,7 +767,7 @@ def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
     assert check["limit"] == 0.005 and check["delta"] == s["refined"]["rel_diff"]
     assert check["passed"] == (abs(check["delta"]) <= 0.005)
     assert any("refined re-peel check failed" in line for line in lines) != check["passed"]
-    monkeypatch.setattr(runner, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
+    monkeypatch.setattr(finish, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
     lines = []
     s = run_study(cfg, tmp_path / "fail", progress=lines.append, quick=True)
     assert s["refined_check"]["passed"] is False and s["refined_check"]["limit"] == 1e-300
