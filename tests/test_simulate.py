@@ -187,6 +187,10 @@ def test_clamped_end_is_an_option():
     (lambda: Solver(end_rotation="fixed"), "end_rotation"),
     (lambda: PeelSetup(Strip.uniform()).with_options(n_elemnts=10), "n_elemnts"),
     (lambda: Solver(accuracy=0.0), "solver.accuracy"),
+    (lambda: Solver(detach_fraction="x"), "solver.detach_fraction"),
+    (lambda: Solver(follow_final_snap="no"), "solver.follow_final_snap"),
+    (lambda: PeelSetup(Strip.uniform()).with_options(n_elements=2),
+     "n_elements = 2: elements of 100 L0"),
     (lambda: Solver(accuracy=0.5), "solver.accuracy"),
     (lambda: PeelSetup.from_dict({"strip": {"height": [25, 25], "width": [150, 150]},
                                   "backend": "numpy"}), "backend"),
@@ -194,6 +198,19 @@ def test_clamped_end_is_an_option():
 def test_bad_input_names_the_field(make, field):
     with pytest.raises(ValueError, match=field):
         make()
+
+
+def test_numpy_integers_and_large_meshes():
+    """np.int64 counts are integers; a mesh that makes every peel slow says so."""
+    import warnings
+
+    from peelshape import PeelWarning
+    assert Solver(n_elements=np.int64(120)).n_elements == 120
+    with pytest.warns(PeelWarning, match="n_elements = 100000"):
+        PeelSetup(Strip.uniform()).with_options(n_elements=100000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PeelWarning)
+        PeelSetup(Strip.uniform())
 
 
 def test_steep_profile_is_rejected_by_the_library():

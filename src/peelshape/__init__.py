@@ -8,9 +8,10 @@ scipy); optimisation lives in :mod:`peelshape.problems`, :mod:`peelshape.operato
 :mod:`peelshape.algorithms`, studies in :mod:`peelshape.studies`.
 """
 
-from .simulate import (COLUMNS, Adhesion, Material, PeelResult, PeelSetup, Snapshot, Solver,
-                       Strip, simulate)
+from .simulate import (COLUMNS, Adhesion, Material, PeelResult, PeelSetup, PeelWarning,
+                       Snapshot, Solver, Strip, simulate)
 
-__all__ = ["simulate", "PeelSetup", "PeelResult", "Strip", "Material", "Adhesion", "Solver",
+__all__ = ["simulate", "PeelSetup", "PeelResult", "PeelWarning", "Strip", "Material", "Adhesion",
+           "Solver",
            "Snapshot", "COLUMNS"]
 __version__ = "0.1.0"

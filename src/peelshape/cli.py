@@ -41,7 +41,7 @@ def prepare_kernels(say=print):
         say("peelshape: compiling the numba peel kernels (first run only, about 45 s; cached "
             "for later runs) ...")
     t0 = time.perf_counter()
-    simulate(PeelSetup(Strip.uniform(), solver=Solver(n_elements=8, accuracy=1e-2)))
+    simulate(PeelSetup(Strip.uniform(length=40.0), solver=Solver(n_elements=8, accuracy=1e-2)))
     dt = time.perf_counter() - t0
     if first:
         say(f"peelshape: kernels ready in {dt:.1f} s; rates and ETAs below leave this out")

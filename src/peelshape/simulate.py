@@ -11,6 +11,8 @@ File columns (``benchmark.csv`` and study outputs) map to result attributes as
 from __future__ import annotations
 
 import math
+import numbers
+import warnings
 from dataclasses import dataclass, field, fields, replace
 from typing import Callable
 
@@ -38,6 +40,10 @@ def _one_of(name, value, allowed):
         raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
 
 
+def _is_real(value):
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def _finite_positive(name, value):
     if not (isinstance(value, (int, float, np.floating, np.integer))
             and not isinstance(value, bool) and math.isfinite(value) and value > 0):
@@ -46,6 +52,16 @@ def _finite_positive(name, value):
 
 # ---------------------------------------------------------------------------------------
 # Setup
+
+#: Longest FE element (L0) a setup accepts: at 5 L0 the reference strip's energies are off by
+#: 2-4 % against 800 elements, at 10 L0 by 34-42 % (the peel front is not resolved).
+MAX_ELEMENT_LENGTH = 5.0
+#: Meshes finer than this get a :class:`PeelWarning` about the time per peel.
+LARGE_MESH = 5000
+
+
+class PeelWarning(UserWarning):
+    """A setting the simulator accepts but that a user should know the cost of."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,19 +254,24 @@ class Solver:
         for name in ("n_elements", "easy_iterations", "max_iterations", "max_steps",
                      "max_newton", "relax_iterations"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+            if not (isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 1):
                 raise ValueError(f"solver.{name} must be an integer >= 1, got {v!r}")
+            object.__setattr__(self, name, int(v))       # numpy integers as plain ints
         for name in ("du_max", "tolerance", "gap_guard", "u_max"):
             _finite_positive(f"solver.{name}", getattr(self, name))
         if not (isinstance(self.accuracy, (int, float, np.floating)) and not isinstance(
                 self.accuracy, bool) and 1e-9 <= self.accuracy <= 1e-2):
             raise ValueError(f"solver.accuracy must be a number in [1e-9, 1e-2], "
                              f"got {self.accuracy!r}")
-        if not (isinstance(self.growth, (int, float)) and self.growth >= 1.0):
-            raise ValueError(f"solver.growth must be >= 1, got {self.growth!r}")
-        if not (0.0 < self.detach_fraction < 1.0):
-            raise ValueError(f"solver.detach_fraction must be in (0, 1), "
+        if not (_is_real(self.growth) and self.growth >= 1.0):
+            raise ValueError(f"solver.growth must be a number >= 1, got {self.growth!r}")
+        if not (_is_real(self.detach_fraction) and 0.0 < self.detach_fraction < 1.0):
+            raise ValueError(f"solver.detach_fraction must be a number in (0, 1), "
                              f"got {self.detach_fraction!r}")
+        if not isinstance(self.follow_final_snap, (bool, np.bool_)):
+            raise ValueError(f"solver.follow_final_snap must be true or false, "
+                             f"got {self.follow_final_snap!r}")
+        object.__setattr__(self, "follow_final_snap", bool(self.follow_final_snap))
         if not self.gap_guard < 1.0:
             raise ValueError(f"solver.gap_guard must be in (0, 1), got {self.gap_guard!r}")
         _one_of("solver.predictor", self.predictor, PREDICTORS)
@@ -293,6 +314,18 @@ class PeelSetup:
         if Lc is not None and Lc > self.strip.length:
             raise ValueError(f"adhesion.contact_length must be in (0, L] = (0, "
                              f"{self.strip.length}], got {Lc!r}")
+        h = self.strip.length / self.solver.n_elements
+        if h > MAX_ELEMENT_LENGTH:
+            raise ValueError(
+                f"solver.n_elements = {self.solver.n_elements}: elements of {h:.4g} L0 (L = "
+                f"{self.strip.length:g}) are longer than {MAX_ELEMENT_LENGTH:g} L0 and do not "
+                f"resolve the peel front (measured on the reference strip: energies off by 2-4 % "
+                f"at 5 L0, 34-42 % at 10 L0); allowed: n_elements >= "
+                f"{math.ceil(self.strip.length / MAX_ELEMENT_LENGTH)}")
+        if self.solver.n_elements > LARGE_MESH:
+            warnings.warn(f"solver.n_elements = {self.solver.n_elements}: each peel takes about "
+                          f"{0.05e-3 * self.solver.n_elements:.2g} s or more (about 0.05 ms per "
+                          f"element on one core)", PeelWarning, stacklevel=3)
         snaps = tuple(float(s) for s in self.snapshot_u)
         if any(not math.isfinite(s) or s < 0 for s in snaps):
             raise ValueError(f"snapshot_u must be finite lifts >= 0, got {self.snapshot_u!r}")
