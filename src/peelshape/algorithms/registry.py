@@ -201,7 +201,7 @@ SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
                 "restarts": 0}
 
 
-def _check_sizes(name, defaults, options):
+def check_sizes(name, defaults, options):
     """Population sizes and counts: integers at least :data:`SIZE_OPTIONS` (None where the
     default is None)."""
     for key, least in SIZE_OPTIONS.items():
@@ -322,7 +322,7 @@ def make_algorithm(name, problem, options=None):
         raise ValueError(f"{name!r} is single-objective, the problem has n_obj={n_obj}")
     if objectives == "multi" and n_obj < 2:
         raise ValueError(f"{name!r} is multi-objective, the problem has n_obj={n_obj}")
-    _check_sizes(name, defaults, options)
+    check_sizes(name, defaults, options)
     merged = {**defaults, **{k: v for k, v in options.items() if k != "n_gen"}}
     algorithm = builder(problem, merged)
     if isinstance(algorithm, _Described):

@@ -389,7 +389,7 @@ class _StubProblem:
 
 def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
     """Check the option names and types of ``name`` and build it once (dry)."""
-    from ..algorithms.registry import ALGORITHMS, make_algorithm
+    from ..algorithms.registry import ALGORITHMS, SIZE_OPTIONS, check_sizes, make_algorithm
 
     defaults = ALGORITHMS[name][1]
     lines = _lines_of(options)
@@ -404,12 +404,15 @@ def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
         if key not in defaults:
             _unknown(ctx, p, key, sorted(defaults), ln)
         d = defaults[key]
-        if d is None:  # int or null (population sizes)
-            if value is not None and (isinstance(value, bool)
-                                      or not isinstance(value, numbers.Integral) or value < 1):
-                got = "" if isinstance(value, numbers.Integral) and not isinstance(value, bool) \
-                    else f", got {_type_name(value)}"
-                ctx.fail(p, f"expected an integer >= 1 or null{got}", value, ln)
+        if key in SIZE_OPTIONS:
+            # population sizes and counts: the registry states the rule (_check_sizes), this
+            # adds the key and line
+            try:
+                check_sizes(name, defaults, {key: value})
+            except ValueError as exc:  # "key = value: rule"
+                ctx.fail(p, str(exc).split(": ", 1)[-1], value, ln)
+        elif d is None:
+            pass
         elif isinstance(d, bool):
             if not isinstance(value, bool):
                 ctx.fail(p, f"expected true or false, got {_type_name(value)}", value, ln)
@@ -678,7 +681,7 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
         raw_solver = raw_problem.get("solver") if isinstance(raw_problem, dict) else None
         _check_problem(cfg["problem"], "problem", ctx, kind, _lines_of(raw_problem),
                        _lines_of(raw_solver) if isinstance(raw_solver, dict) else {})
-    n_var_of = lambda prob: 2 * (prob.get("n_el_opt", 50) + 1)  # noqa: E731
+    n_var_of = lambda prob: problem_space(prob).n_var  # noqa: E731
 
     if kind in ("optimize", "family", "check"):
         alg = cfg["algorithm"]
