@@ -640,6 +640,23 @@ def test_resume_across_a_provenance_change_is_refused_unless_allowed(tmp_path):
     assert s["provenance_earlier"][0]["numpy"] == "1.0.0"
 
 
+def test_summary_records_the_software_that_ran_not_the_checkout_at_the_end(tmp_path,
+                                                                           monkeypatch):
+    """The provenance is taken when the run starts: a commit made while it runs does not
+    relabel its result."""
+    import peelshape.provenance as prov
+    from peelshape.studies import finish
+
+    cfg = load_config(write_yaml(tmp_path / "p.yaml", "kind: optimize\ngenerations: 1\n"),
+                      quick=True)
+    at_start = prov.provenance()
+    later = dict(at_start, commit="f" * 40)
+    monkeypatch.setattr(finish, "provenance", lambda: later)
+    run_study(cfg, tmp_path / "run", progress=quiet, quick=True)
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["provenance"] == at_start
+
+
 def test_every_result_file_records_provenance(quick_dir):
     from peelshape.provenance import PROVENANCE_KEYS
 

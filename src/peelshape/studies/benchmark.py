@@ -89,6 +89,7 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
     """
     out = Path(out_dir)
     jobs = [(h, w, options) for h in FAMILIES for w in FAMILIES]
+    started = provenance()          # the software that runs, not the checkout at the end
     t0 = time.perf_counter()
     with make_runner(workers) as runner:  # validates workers (an integer >= 1)
         out.mkdir(parents=True, exist_ok=True)
@@ -131,7 +132,7 @@ def run_benchmark(out_dir, workers=1, progress=print, **options):
                 solver={k: getattr(setup.solver, k) for k in vars(setup.solver)},
                 adhesion={k: getattr(setup.adhesion, k) for k in vars(setup.adhesion)},
                 peel_seconds={f"{h},{w}": dt for (h, w), (_, _, dt) in by.items()},
-                wall_s=time.perf_counter() - t0, workers=workers, provenance=provenance(),
+                wall_s=time.perf_counter() - t0, workers=workers, provenance=started,
                 machine=f"{platform.machine()} {platform.processor() or ''} "
                         f"{platform.python_implementation()} {platform.python_version()}")
     (out / "benchmark.json").write_text(json.dumps(meta, indent=2))

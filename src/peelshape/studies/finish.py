@@ -303,7 +303,9 @@ def _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra
         "algorithm": {"name": spec.algorithm, "options": spec.options, "seed": spec.seed,
                       "max_evaluations": spec.max_evaluations},
         "reference": {"Pi_ext": ref[0], "Pi_int_max": ref[1], "Pi_c": ref[2]},
-        "provenance": provenance(),
+        # the software that ran (recorded when the run or its last segment started), not the
+        # checkout at the end
+        "provenance": state.get("provenance") or provenance(),
         "provenance_earlier": state.get("provenance_earlier", []),
         "defects": int(getattr(problem, "n_defects", 0)),
         "defect_messages": list(getattr(problem, "defect_messages", ())),

@@ -18,6 +18,7 @@ USES_RUNNER = False
 
 def run(cfg, out, context):
     """The benchmark families' table into ``out``; returns ``study.json``'s content."""
+    started = provenance()      # the software that runs, not the checkout at the end
     from ..benchmark import run_benchmark
 
     progress, source, quick = context.progress, context.source, context.quick
@@ -36,7 +37,7 @@ def run(cfg, out, context):
                                                                  quick))
     study = {"name": cfg["name"], "kind": "benchmark", "status": "finished", "quick": quick,
              "options": options, "wall_s": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "machine": machine_description(), "provenance": started, "units": UNITS,
              "best": {k: rows[0][k] for k in ("height", "width", "psi")}}
     write_json(out / "study.json", study)
     return study

@@ -22,6 +22,7 @@ USES_RUNNER = False
 
 def run(cfg, out, context):
     """The eq. (22) GA check: one short run per seed; summary.json only (plus config, report)."""
+    started = provenance()      # the software that runs, not the checkout at the end
     from ...algorithms.registry import generations_termination, make_algorithm
     from ...problems.check import CHECK_OPTIMUM, GACheckProblem
 
@@ -70,7 +71,7 @@ def run(cfg, out, context):
                          "source": "Mergel, Sauer & Saxena 2014, Sect. 3, eq. (22) "
                                    "(docs/validation.md §3)"},
                "seeds": seeds, "wall_s": round(time.perf_counter() - t0, 3),
-               "machine": machine_description(), "provenance": provenance(),
+               "machine": machine_description(), "provenance": started,
                "units": {"x, cost, rel_error": "dimensionless",
                          "generation index": "list position; 0 = initial population"}}
     write_text_atomic(out / "report.md", report.check_report(summary))

@@ -33,6 +33,7 @@ def best_within_budget(eval_csv, budget):
 
 def run(cfg, out, context):
     """One run per algorithm and seed within the budget; returns ``study.json``'s content."""
+    started = provenance()      # the software that runs, not the checkout at the end
     progress, source, quick = context.progress, context.source, context.quick
     if study_started(out, cfg, source, quick, resume=context.resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
@@ -65,7 +66,7 @@ def run(cfg, out, context):
              "max_evaluations": B,
              "wall_s": round(sum(sum(r["wall_s"]) for r in table), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "machine": machine_description(), "provenance": started, "units": UNITS,
              "algorithms": table}
     write_text_atomic(out / "report.md", report.comparison_report(study, table))
     write_json(out / "study.json", study)

@@ -19,6 +19,7 @@ USES_RUNNER = True
 
 def run(cfg, out, context):
     """One optimize run per member into ``out/<member>/``; returns ``study.json``'s content."""
+    started = provenance()      # the software that runs, not the checkout at the end
     progress, source, quick = context.progress, context.source, context.quick
     if study_started(out, cfg, source, quick, resume=context.resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
@@ -33,7 +34,7 @@ def run(cfg, out, context):
              "description": cfg.get("description", ""), "quick": quick,
              "wall_s": round(sum(s["wall_s"] for _, s in members), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "machine": machine_description(), "provenance": started, "units": UNITS,
              "members": [{"name": n, "folder": n, **{k: s.get(k) for k in SUMMARY_KEYS
                                                        if k != "machine"},
                           "paper": s.get("paper")} for n, s in members]}

@@ -103,6 +103,7 @@ def _read_front_F(folder):
 
 def run(cfg, out, context):
     """One three-objective run per algorithm; returns ``study.json``'s content."""
+    started = provenance()      # the software that runs, not the checkout at the end
     progress, source, quick = context.progress, context.source, context.quick
     if study_started(out, cfg, source, quick, resume=context.resume):
         progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
@@ -132,7 +133,7 @@ def run(cfg, out, context):
              "weighted_results": os.path.relpath(cfg["weighted_results"], out),
              "wall_s": round(sum(s["wall_s"] for _, s in runs), 3),
              "wall_s_this_session": round(time.perf_counter() - t0, 3),
-             "machine": machine_description(), "provenance": provenance(), "units": UNITS,
+             "machine": machine_description(), "provenance": started, "units": UNITS,
              "fronts": {label: {"folder": label, "n_nondominated": s["n_nondominated"],
                                 "hypervolume": s["hypervolume"],
                                 "archive_size": s.get("archive_size"),
