@@ -116,18 +116,17 @@ def test_version():
 
 
 def test_peel_the_committed_best_design_gives_the_runs_psi(tmp_path):
-    # the committed run predates the accuracy-controlled peel (fixed steps of 0.1, Pi_ext by
-    # the trapezoid rule): its Psi comes back within the peel's accuracy, not bit for bit
+    # the committed run's settings from its summary: the same peel, the same Psi
     out = tmp_path / "peel"
     r = cli("peel", RUN_4_2 / "best_design.csv", "--out", out)
     assert r.returncode == 0, r.stderr
     got = json.loads((out / "peel.json").read_text())
     run = json.loads((RUN_4_2 / "summary.json").read_text())
-    assert got["psi"] == pytest.approx(run["best_psi"], rel=1e-4)
+    assert abs(got["psi"] - run["best_psi"]) <= 1e-9
     assert got["settings"]["n_el_h"] == run["parameters"]["n_el_h"]
     assert "backend" not in got["settings"] and "n_rejected" in got["counts"]
     assert got["SI"]["Pi_ext [1e-18 J]"] == pytest.approx(2 * run["Pi_ext"], rel=1e-4)
-    assert re.search(r"Psi = 1\.914", r.stdout) and "difference" in r.stdout
+    assert f"Psi = {run['best_psi']:.4f}"[:10] in r.stdout and "difference" in r.stdout
     assert {p.name for p in out.glob("*.png")} == {"peel_force.png", "deformed.png"}
     # the plain defaults (4 FE elements per design element, L_c = 0.5 L, no du_max cap of
     # the run's) agree as closely

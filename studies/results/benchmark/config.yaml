@@ -8,7 +8,6 @@ description: "The 25 benchmark shapes of the paper's Sect. 4.1: energies, cost a
   \ five rows of the paper's Table 2 and its ranking (docs/validation.md \xA71).\n"
 problem:
   n_el_h: 200
-  backend: numba
-  solver: {du_max: 0.1, du_min: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
+  solver: {accuracy: null, du_max: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
     section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
 quick: {}
