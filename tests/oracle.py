@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from peelshape.fem.fast import _SERIES_SWITCH
-
-BANDWIDTH = 5
+from peelshape.fem.fast import KL as BANDWIDTH
 # Element-local indices of the (y, theta) dofs of both nodes, on which adhesion acts.
 _ADH_LOCAL = np.array([[1, 2, 4, 5]])
 

@@ -26,6 +26,8 @@ from .._jit import kernel
 
 
 KL = 5
+#: The lifted (prescribed) dof: y of node 0.
+PRESCRIBED = 1
 KV = 10                 # row of the diagonal
 NROWS = 16              # 2 KL + KU + 1
 NSYM = KL + 1           # columns of the symmetric storage

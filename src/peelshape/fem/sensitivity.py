@@ -43,11 +43,9 @@ from .._jit import kernel
 from ..geometry import interval_weights
 from ..physics import beam
 from . import fast
-from .fast import NO_MOMENT, POTENTIAL, THICK, _edge, cutoff_window
+from .fast import NO_MOMENT, POTENTIAL, PRESCRIBED, THICK, _edge, cutoff_window
 from .model import reference_axis_derivative
 
-#: The prescribed (lifted) dof: y of node 0.
-PRESCRIBED = 1
 
 __all__ = [
     "PRESCRIBED",

@@ -42,9 +42,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._jit import kernel
-from ..fem.fast import (NROWS, NSYM, THICK, apply_dirichlet, assemble, diag_col, entry,
-                        expand_symmetric, is_symmetric, ldlt_factor, ldlt_subst, lu_factor,
-                        lu_subst, workspace)
+from ..fem.fast import (NROWS, NSYM, PRESCRIBED, THICK, apply_dirichlet, assemble, diag_col,
+                        entry, expand_symmetric, is_symmetric, ldlt_factor, ldlt_subst,
+                        lu_factor, lu_subst, workspace)
 
 #: Dofs held by the support: x and y of node 0 (y is the prescribed one), and its rotation
 #: too when the end is clamped.
@@ -52,7 +52,6 @@ END_ROTATIONS = ("free", "clamped")
 PREDICTORS = ("extrapolate", "tangent")
 #: Largest number of branch states the extrapolating predictor may go through.
 MAX_EXTRAPOLATION = 8
-PRESCRIBED = 1
 # Newton reuses the factorization of its last tangent (a chord step) while the residual
 # contracts at least this much per iteration, and refactors otherwise.
 CHORD_CONTRACTION = 0.01
