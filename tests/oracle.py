@@ -446,5 +446,6 @@ def apply_dirichlet(ab, fixed):
     return ab
 
 
-# the closed forms the package keeps (re-exported so that tests use one namespace)
-from peelshape.physics.adhesion import equilibrium_gap, work_of_adhesion  # noqa: E402,F401
+# the closed forms and names the package keeps (re-exported so that tests use one namespace)
+from peelshape.physics.adhesion import (CONTACT_FORCES, SECTION_LAWS,  # noqa: E402,F401
+                                        equilibrium_gap, work_of_adhesion)

@@ -8,7 +8,6 @@ from peelshape import PeelSetup, Strip, simulate
 from peelshape.fem import fast
 from oracle import BANDWIDTH, band_to_dense, evaluate
 from peelshape.fem.model import StripModel
-from peelshape.studies.benchmark import benchmark_setup
 
 L = 200.0
 

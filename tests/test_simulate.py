@@ -56,7 +56,7 @@ def test_following_the_final_snap_to_rest(reference):
 def _balance_defect(r):
     """Largest |trapezoid integral of P du - Pi_ext from the state| over the states, relative
     to the total work (a jump at fixed u does no work: the branches are integrated apart)."""
-    u, P, branch = r.u, r.peel_force, np.asarray([0] + [0] * (len(r.u) - 1))
+    u, P = r.u, r.peel_force
     steps = 0.5 * np.diff(u) * (P[1:] + P[:-1])
     same = np.diff(u) > 0                          # a snap's landing is at the same u
     work = np.concatenate([[0.0], np.cumsum(np.where(same, steps, 0.0))])

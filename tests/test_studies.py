@@ -532,12 +532,13 @@ def test_obsolete_keys_with_their_old_default_are_ignored_with_a_warning(body, k
     assert "backend" not in cfg["problem"] and "du_min" not in cfg["problem"]["solver"]
 
 
-def test_committed_run_configs_still_load():
-    # their config.yaml say backend: numba and du_min: null (the schema before accuracy)
+def test_run_configs_of_the_schema_before_accuracy_still_load():
+    # a run's config.yaml as written before accuracy (backend: numba, du_min: null; the 4.2
+    # run of an earlier version)
     from peelshape.studies.config import ConfigWarning
 
     with pytest.warns(ConfigWarning, match="obsolete key"):
-        cfg = load_config(ROOT / "studies" / "results" / "paper_4_2" / "config.yaml")
+        cfg = load_config(ROOT / "tests" / "data" / "config_schema_before_accuracy.yaml")
     assert cfg["problem"]["solver"]["du_max"] == 0.1 and "backend" not in cfg["problem"]
 
 
@@ -703,7 +704,7 @@ def test_benchmark_refuses_zero_workers_and_an_unusable_mesh(tmp_path):
     assert not (tmp_path / "b0").exists()
     line = _one_line_error(cli("benchmark", "--n-elements", "1", "--out", tmp_path / "b1",
                                timeout=60))
-    assert "reference strip (III, III) did not detach with n_elements = 1" in line
+    assert "n_elements = 1: elements of 200 L0" in line and "n_elements >= 40" in line
 
 
 def test_dead_dask_scheduler_is_reported_within_seconds(tmp_path):

@@ -156,13 +156,17 @@ def _residual_norm(R, free):
 
 
 @kernel
-def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, snap_u,
-            out_snap, out_snap_u):
-    """Append an equilibrium state (and the snapshots it reaches)."""
+def _record(n_rec, n_shot, u, P, e_int, e_adh, work, branch, q, out):
+    """Append an equilibrium state (and the snapshots it reaches) to the records
+    ``out = (u, P, Pi_int, Pi_adh, Pi_ext, branch, snapshot lifts asked, snapshot states,
+    snapshot lifts)``."""
+    out_u, out_P, out_Ei, out_Ea, out_W, out_seg, snap_u, out_snap, out_snap_u = out
     out_u[n_rec] = u
     out_P[n_rec] = P
     out_Ei[n_rec] = e_int
     out_Ea[n_rec] = e_adh
+    out_W[n_rec] = work
+    out_seg[n_rec] = branch
     while n_shot < snap_u.shape[0] and u >= snap_u[n_shot] - 1e-12:
         out_snap[n_shot, :] = q
         out_snap_u[n_shot] = u
@@ -370,6 +374,17 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
 
 
 @kernel
+def _branch_start(q, u, P, e_int, hist_q, hist_u, hist_P, hist_I):
+    """The first state of a branch as the history of the predictor and the step control;
+    returns the number of states in it (1)."""
+    hist_q[0, :] = q
+    hist_u[0] = u
+    hist_P[0] = P
+    hist_I[0] = e_int
+    return 1
+
+
+@kernel
 def _parabola(xs, ys, n, x):
     """The parabola through the last three of the ``n`` points ``(xs, ys)``, at ``x``."""
     x0, x1, x2 = xs[n - 3], xs[n - 2], xs[n - 1]
@@ -404,7 +419,7 @@ def _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model, law, fixe
     if have:
         qn[PRESCRIBED] = prescribed0 + u_new
         if not _admissible(qn, model, law, gap_min):
-            rhs, trial = W[2], W[3]
+            rhs = W[2]
             for i in range(ndof):
                 rhs[i] = qn[i] - q[i]
             have = _guarded(q, rhs, qn, model, law, gap_min)
@@ -458,6 +473,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
          np.empty(ndof, np.int64), np.empty((ndof, nb)),
          np.empty((ndof if symmetric else 1, NROWS)), workspace(model))
     R = W[0]
+    out = (out_u, out_P, out_Ei, out_Ea, out_W, out_seg, snap_u, out_snap, out_snap_u)
     n_rec = 0
     n_steps = 0
     n_snaps = 0
@@ -488,15 +504,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     released = 0.0          # energy released at the snaps so far
     work = 0.0              # Pi_ext: from the state (potential) or the trapezoid rule
     slope = np.nan          # dP/du of the last step (defect estimate, non-conservative)
-    out_W[0] = 0.0
-    out_seg[0] = 0
-    n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
-                            out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
-    hist_q[0, :] = q
-    hist_u[0] = u
-    hist_P[0] = P
-    hist_I[0] = e_int
-    n_hist = 1
+    n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, work, seg, q, out)
+    n_hist = _branch_start(q, u, P, e_int, hist_q, hist_u, hist_P, hist_I)
     P_scale = abs(P)
     I_scale = e_int
     du = du_max
@@ -567,10 +576,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
                 work += trap
             P = P_new
             E = E_new
-            out_W[n_rec] = work
-            out_seg[n_rec] = seg
-            n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u,
-                                    out_P, out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
+            n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, work, seg, q, out)
             if n_hist == n_pts:
                 for a in range(n_pts - 1):
                     hist_q[a, :] = hist_q[a + 1]
@@ -636,11 +642,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             work = work_fold
             if follow:
                 landing = n_rec
-                out_W[n_rec] = work
-                out_seg[n_rec] = seg + 1
                 n_rec, n_shot = _record(n_rec, n_shot, u_snap, R[PRESCRIBED], e_int, e_adh,
-                                        qn, out_u, out_P, out_Ei, out_Ea, snap_u, out_snap,
-                                        out_snap_u)
+                                        work, seg + 1, qn, out)
             break
         if not done:
             status = FAIL_RELAX
@@ -659,15 +662,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         E = E_new
         work = E - E0 + released if symmetric else work_fold
         slope = np.nan
-        out_W[n_rec] = work
-        out_seg[n_rec] = seg
-        n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
-                                out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
-        hist_q[0, :] = q
-        hist_u[0] = u
-        hist_P[0] = P
-        hist_I[0] = e_int
-        n_hist = 1
+        n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, work, seg, q, out)
+        n_hist = _branch_start(q, u, P, e_int, hist_q, hist_u, hist_P, hist_I)
         du = du_max
         u_hi = np.inf
     counters[0] = n_rec

@@ -16,7 +16,7 @@ from .config import dump_config
 
 __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "machine_description",
            "write_json", "read_summary", "is_finished", "check_out_folder", "check_config",
-           "study_started", "sub_config"]
+           "finished_study", "sub_config"]
 
 #: Units of every output (docs/model.md §1).
 UNITS = {"length": "L0 = 1 nm", "area": "L0^2", "volume": "L0^3", "curvature": "1/L0",
@@ -161,15 +161,22 @@ def _first_difference(a, b, prefix=""):
     return f"{prefix.rstrip('.')}: {a!r} in the folder, {b!r} now"
 
 
-def study_started(out, cfg, source, quick, marker="study.json", resume=False):
-    """Common start of a composite study; returns True if it is finished already (and not
-    extended to more generations)."""
+def finished_study(out, cfg, context, marker="study.json", resume=None):
+    """Common start of a composite study: the config checked against (and written to) ``out``.
+
+    Returns the content of ``out/marker`` if the study finished there already (and is not
+    extended to more generations): it is not recomputed, and says so; else None.  ``resume``
+    defaults to ``context.resume``.
+    """
     out.mkdir(parents=True, exist_ok=True)
+    resume = context.resume if resume is None else resume
     change = check_config(out, yaml.safe_load(dump_config(cfg)), resume)
     if is_finished(out, marker) and not change["extend"]:
-        return True
-    write_text_atomic(out / "config.yaml", dump_config(cfg, source=source, quick=quick))
-    return False
+        context.progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
+        return read_summary(out / marker)
+    write_text_atomic(out / "config.yaml", dump_config(cfg, source=context.source,
+                                                      quick=context.quick))
+    return None
 
 
 def sub_config(cfg, **changes):

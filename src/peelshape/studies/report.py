@@ -329,7 +329,7 @@ def family_report(study, members):
     if len({round(x, 9) for x, _ in lc}) > 1:
         lc.sort()
         trend = all(b[1] < a[1] for a, b in zip(lc, lc[1:]))
-        lines += [f"Psi against L_c / L: "
+        lines += ["Psi against L_c / L: "
                   + ", ".join(f"{x:g}: {y:.4f}" for x, y in lc)
                   + f" — {'improves' if trend else 'does not improve'} with L_c "
                     "(paper: 2.884, 1.948, 1.575).", ""]

@@ -17,7 +17,6 @@ Writes ``peel.json`` (settings, energies in E L0³ and in 1e-18 J, normalised en
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np

@@ -9,7 +9,7 @@ import time
 from ...provenance import provenance
 from .. import report
 from ..checkpoint import write_text_atomic
-from ..common import UNITS, machine_description, read_summary, study_started, write_json
+from ..common import UNITS, finished_study, machine_description, write_json
 from ..config import solver_options
 
 #: Its own process pool of ``context.workers`` (run_benchmark), not the context's runner.
@@ -21,11 +21,11 @@ def run(cfg, out, context):
     started = provenance()      # the software that runs, not the checkout at the end
     from ..benchmark import run_benchmark
 
-    progress, source, quick = context.progress, context.source, context.quick
+    progress, quick = context.progress, context.quick
 
-    if study_started(out, cfg, source, quick):
-        progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
-        return read_summary(out / "study.json")
+    done = finished_study(out, cfg, context, resume=False)
+    if done is not None:
+        return done
     p = cfg["problem"]
     options = dict(solver_options(p))
     options["n_elements"] = int(p["n_el_h"]) if p.get("n_el_h") is not None else 200

@@ -8,7 +8,7 @@ import time
 from ...provenance import provenance
 from .. import report
 from ..checkpoint import write_text_atomic
-from ..common import (SUMMARY_KEYS, UNITS, machine_description, read_summary, study_started,
+from ..common import (SUMMARY_KEYS, UNITS, finished_study, machine_description,
                       write_json)
 from ..config import member_configs
 from ..loop import run_optimisation, spec_from
@@ -20,10 +20,10 @@ USES_RUNNER = True
 def run(cfg, out, context):
     """One optimize run per member into ``out/<member>/``; returns ``study.json``'s content."""
     started = provenance()      # the software that runs, not the checkout at the end
-    progress, source, quick = context.progress, context.source, context.quick
-    if study_started(out, cfg, source, quick, resume=context.resume):
-        progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
-        return read_summary(out / "study.json")
+    source, quick = context.source, context.quick
+    done = finished_study(out, cfg, context)
+    if done is not None:
+        return done
     t0 = time.perf_counter()
     members = []
     for name, mcfg in member_configs(cfg):

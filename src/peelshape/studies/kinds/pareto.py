@@ -13,7 +13,8 @@ import numpy as np
 from ...provenance import provenance
 from .. import report
 from ..checkpoint import write_text_atomic
-from ..common import UNITS, machine_description, read_summary, study_started, sub_config, write_json
+from ..common import (UNITS, finished_study, machine_description, read_summary, sub_config,
+                      write_json)
 from ..loop import run_optimisation, spec_from
 from ..population import HV_REFERENCE
 from ..tables import csv_rows
@@ -104,10 +105,10 @@ def _read_front_F(folder):
 def run(cfg, out, context):
     """One three-objective run per algorithm; returns ``study.json``'s content."""
     started = provenance()      # the software that runs, not the checkout at the end
-    progress, source, quick = context.progress, context.source, context.quick
-    if study_started(out, cfg, source, quick, resume=context.resume):
-        progress(f"[{cfg['name']}] finished already in {out}: not recomputed")
-        return read_summary(out / "study.json")
+    source, quick = context.source, context.quick
+    done = finished_study(out, cfg, context)
+    if done is not None:
+        return done
     t0 = time.perf_counter()
     runs = []
     for a in cfg["algorithms"]:

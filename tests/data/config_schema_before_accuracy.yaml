@@ -1,0 +1,38 @@
+# peelshape study, resolved: every default filled in, every quantity converted.
+# Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
+# energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
+# source: studies/paper_4_2.yaml
+kind: optimize
+name: paper_4_2
+description: 'Paper Sect. 4.2: PaperGA (Table 11) for c_p = c_c = 1, 400 generations; the best benchmark
+  shape (H^(V), W^(I)) is peeled too, for Fig. 7b and the u_inf ratio.
+
+  '
+seed: 0
+generations: 400
+problem:
+  c_p: 1.0
+  c_c: 1.0
+  length: 200.0
+  contact_length: 100.0
+  n_el_opt: 50
+  n_el_h: 200
+  V_max: 600000.0
+  H_min: 8.0
+  H_max: 40.0
+  W_min: 5.0
+  W_max: 300.0
+  H_curv_max: 0.0625
+  W_curv_max: 0.4375
+  backend: numba
+  solver: {du_max: 0.1, du_min: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
+    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
+algorithm:
+  name: paper_ga
+  options: {n_total: 100, n_child: 20, n_new: 36, n_mut: 4, mu_abs: 0.05, mu_rel: 0.25, mu: 0.01}
+output:
+  compare_benchmark: [V, I]
+  snapshot_fractions: [0.0, 0.2, 0.4, 0.6, 0.8, 0.95]
+  refine_check: true
+  log_evaluations: false
+quick: {}
