@@ -28,7 +28,7 @@ def _worker(n, queue):
     for x in X:
         H, W = space.split(x)
         out = peel_design(PeelJob(tuple(H), tuple(W), space.length, 0.5 * space.length,
-                                  4 * space.n_el_opt, {}, "numba"))
+                                  4 * space.n_el_opt, {}))
         detached += out["status"] == 0
     queue.put((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, detached))
 
