@@ -591,8 +591,12 @@ def test_provenance_names_the_software(monkeypatch):
     # without git (or outside a checkout): None, never an error
     monkeypatch.setattr(prov.subprocess, "run", lambda *a, **k: (_ for _ in ()).throw(
         FileNotFoundError("git")))
-    q = prov.provenance()
+    q = prov.provenance(refresh=True)
     assert q["commit"] is None and q["dirty"] is None and q["numpy"] == p["numpy"]
+    # taken once per process: later calls give the first one, whatever git says now
+    assert prov.provenance() == q
+    monkeypatch.undo()
+    assert prov.provenance(refresh=True) == p
 
 
 def _interrupted_run(cfg, out):
@@ -643,8 +647,8 @@ def test_resume_across_a_provenance_change_is_refused_unless_allowed(tmp_path):
 
 def test_summary_records_the_software_that_ran_not_the_checkout_at_the_end(tmp_path,
                                                                            monkeypatch):
-    """The provenance is taken when the run starts: a commit made while it runs does not
-    relabel its result."""
+    """The provenance is the process's, taken when it starts: a commit made while it runs
+    does not relabel its result (a later member of a family included)."""
     import peelshape.provenance as prov
     from peelshape.studies import finish
 

@@ -272,6 +272,9 @@ def main(argv=None):
     pe.add_argument("--no-plots", action="store_true", help="do not draw the PNG plots")
     pe.set_defaults(func=_peel)
     args = parser.parse_args(argv)
+    if args.command in ("run", "benchmark"):
+        from .provenance import provenance
+        provenance()    # this process's: taken now, before a long run lets the checkout move
     import signal
     import warnings
 

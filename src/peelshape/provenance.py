@@ -73,14 +73,33 @@ def _version(name):
         return getattr(module, "__version__", None) if module else None
 
 
-def provenance():
-    """What computed a result (see the module docstring).
+_PROCESS = None     # the provenance of this process, taken at its first call
+
+
+def provenance(refresh=False):
+    """What computes this process's results (see the module docstring).
+
+    Taken once per process, at the first call (the CLI makes it when it starts, a run when it
+    starts at the latest): the code a process runs is the code it imported, whatever the
+    checkout becomes while it runs (a commit during a long run must not relabel its results).
+
+    Parameters
+    ----------
+    refresh : bool
+        Take it again now (the checkout and the libraries as they are).
 
     Returns
     -------
     dict
-        :data:`PROVENANCE_KEYS` -> str, bool or None.
+        :data:`PROVENANCE_KEYS` -> str, bool or None (a copy).
     """
+    global _PROCESS
+    if _PROCESS is None or refresh:
+        _PROCESS = _taken_now()
+    return dict(_PROCESS)
+
+
+def _taken_now():
     package = sys.modules.get(__package__)
     commit, dirty = _checkout()
     out = {"peelshape": getattr(package, "__version__", None) or _version("peelshape"),
