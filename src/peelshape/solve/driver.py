@@ -172,6 +172,17 @@ def _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P, out_Ei, out_Ea, 
 
 
 @kernel
+def _keep_state(states, i, q):
+    """``states[i] = q``, the buffer doubled first when full; returns the buffer."""
+    if i >= states.shape[0]:
+        grown = np.empty((2 * states.shape[0] + 1, q.shape[0]))
+        grown[:states.shape[0]] = states
+        states = grown
+    states[i, :] = q
+    return states
+
+
+@kernel
 def _newton(q, model, law, fixed, free, tol, max_it, gap_min, n_newton,
             max_newton, W):
     """Newton at fixed prescribed dofs from ``q`` (updated in place), as PeelDriver._newton:
@@ -415,10 +426,12 @@ def _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model, law, fixe
 @kernel
 def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
           out_u, out_P, out_Ei, out_Ea, out_W, out_seg, out_snap, out_snap_u, out_rel_u,
-          out_rel_E, counters, floats):
-    """Run the peel.  Returns the status code; the equilibrium states go to the ``out_*``
-    arrays (lift, force, Pi_int, Pi_adh, Pi_ext, branch number), the snaps to ``out_rel_u``,
-    ``out_rel_E`` (lift and released energy).
+          out_rel_E, counters, floats, keep):
+    """Run the peel.  Returns ``(status code, states)``; the equilibrium states go to the
+    ``out_*`` arrays (lift, force, Pi_int, Pi_adh, Pi_ext, branch number), the snaps to
+    ``out_rel_u``, ``out_rel_E`` (lift and released energy).  With ``keep`` the full state of
+    every recorded equilibrium is kept: ``states[i]`` (shape (>= n_records, ndof), a buffer
+    that doubles when full) is the state of record ``i``; without, ``states`` is empty.
 
     fopt = (du_max, growth, tolerance, gap_min, u_max, detach_fraction, extrapolate (0/1),
             follow_final_snap (0/1), accuracy)
@@ -475,13 +488,14 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     e_tol = accuracy * contact_energy       # the energy-balance defect allowed per step
     fold_tol = FOLD_SHARE * accuracy        # the fold's bracket, relative to u
     prescribed0 = q_ref[PRESCRIBED]
+    states = np.empty((64 if keep else 0, ndof))
 
     ok, it, e_int, e_adh, n_newton = _newton(q, model, law, fixed, free, tol, max_it,
                                              gap_min, n_newton, max_newton, W)
     if not ok:
         counters[0] = n_rec
         counters[3] = n_newton
-        return FAIL_START
+        return FAIL_START, states
     u = 0.0
     E0 = e_int + e_adh
     E = E0
@@ -493,6 +507,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     out_seg[0] = 0
     n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
                             out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
+    if keep:
+        states = _keep_state(states, n_rec - 1, q)
     hist_q[0, :] = q
     hist_u[0] = u
     hist_P[0] = P
@@ -572,6 +588,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             out_seg[n_rec] = seg
             n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u,
                                     out_P, out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
+            if keep:
+                states = _keep_state(states, n_rec - 1, q)
             if n_hist == n_pts:
                 for a in range(n_pts - 1):
                     hist_q[a, :] = hist_q[a + 1]
@@ -642,6 +660,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
                 n_rec, n_shot = _record(n_rec, n_shot, u_snap, R[PRESCRIBED], e_int, e_adh,
                                         qn, out_u, out_P, out_Ei, out_Ea, snap_u, out_snap,
                                         out_snap_u)
+                if keep:
+                    states = _keep_state(states, n_rec - 1, qn)
             break
         if not done:
             status = FAIL_RELAX
@@ -664,6 +684,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         out_seg[n_rec] = seg
         n_rec, n_shot = _record(n_rec, n_shot, u, P, e_int, e_adh, q, out_u, out_P,
                                 out_Ei, out_Ea, snap_u, out_snap, out_snap_u)
+        if keep:
+            states = _keep_state(states, n_rec - 1, q)
         hist_q[0, :] = q
         hist_u[0] = u
         hist_P[0] = P
@@ -683,7 +705,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     counters[9] = failed_its
     floats[0] = work
     floats[1] = u_detach
-    return status
+    return status, states
 
 
 _REASONS = {
@@ -726,6 +748,9 @@ class PathRecord:
     max_internal_energy: float = 0.0
     max_peel_force: float = 0.0
     landing: int | None = None      # index of the state the final snap landed in
+    #: with ``run_peel(..., keep_states=True)``: the state q of every record, shape
+    #: (n_records, ndof); None otherwise
+    states: np.ndarray | None = None
 
 
 def refined_maximum(u, v, branch, keep):
@@ -754,6 +779,40 @@ def refined_maximum(u, v, branch, keep):
     return best
 
 
+def refined_maximum_weights(u, v, branch, keep):
+    """The states and weights of :func:`refined_maximum`: its value is ``sum_i w_i v[k_i]``
+    to rounding, and, the lifts ``u`` held fixed, so is its derivative (the vertex of the
+    parabola is stationary in its abscissa: ``d/dd max = sum_i L_i(x_v) dv_i/dd``, ``L_i`` the
+    Lagrange basis of the three lifts at the vertex).
+
+    Returns
+    -------
+    (k, w, interior) : (ndarray of int, ndarray of float, bool)
+        Indices (1 or 3) and weights; ``interior`` is whether the parabola's vertex was used
+        (else ``k`` is the single sampled maximum, e.g. a branch end before a fold).
+    """
+    keep = np.asarray(keep)
+    if keep.size == 0:
+        return np.zeros(0, np.int64), np.zeros(0), False
+    k = int(keep[np.argmax(v[keep])])
+    if 0 < k < len(v) - 1 and k - 1 in keep and k + 1 in keep \
+            and branch[k - 1] == branch[k] == branch[k + 1]:
+        x0, x1, x2 = u[k - 1] - u[k], 0.0, u[k + 1] - u[k]
+        y0, y1, y2 = v[k - 1], v[k], v[k + 1]
+        d01 = (y1 - y0) / (x1 - x0)
+        d12 = (y2 - y1) / (x2 - x1)
+        c2 = (d12 - d01) / (x2 - x0)
+        if c2 < 0.0:
+            c1 = d01 - c2 * (x0 + x1)
+            xv = -c1 / (2.0 * c2)
+            if x0 <= xv <= x2 and y1 + c1 * xv + c2 * xv * xv >= y1:
+                w = np.array([(xv - x1) * (xv - x2) / ((x0 - x1) * (x0 - x2)),
+                              (xv - x0) * (xv - x2) / ((x1 - x0) * (x1 - x2)),
+                              (xv - x0) * (xv - x1) / ((x2 - x0) * (x2 - x1))])
+                return np.array([k - 1, k, k + 1]), w, True
+    return np.array([k]), np.ones(1), False
+
+
 def path_maxima(rec):
     """``(Pi_int^max, P_max)`` over the equilibrium states of a record, excluding the state
     the final snap lands in, each refined by :func:`refined_maximum`."""
@@ -762,9 +821,13 @@ def path_maxima(rec):
             refined_maximum(rec.u, rec.peel_force, rec.branch, keep))
 
 
-def run_peel(model, options, contact_energy, snapshot_u=()):
+def run_peel(model, options, contact_energy, snapshot_u=(), keep_states=False):
     """Peel ``model`` (a :class:`peelshape.fem.model.StripModel`) with the options of a
-    :class:`peelshape.simulate.Solver`.  Returns a :class:`PathRecord`."""
+    :class:`peelshape.simulate.Solver`.  Returns a :class:`PathRecord`.
+
+    With ``keep_states`` the record also carries ``states`` (n_records, ndof), the full state
+    of every recorded equilibrium (what the path sensitivities need); the peel itself is the
+    same to the bit."""
     from ..fem.fast import law_parameters, model_arrays
 
     arrays = model_arrays(model)
@@ -787,9 +850,10 @@ def run_peel(model, options, contact_energy, snapshot_u=()):
     out_rel = [np.zeros(n_max) for _ in range(2)]
     counters = np.zeros(10, np.int64)
     floats = np.zeros(2)
-    status = _peel(model.q_ref.copy(), arrays, law, fixed, fopt, iopt, float(contact_energy),
-                   snaps, out[0], out[1], out[2], out[3], out[4], out_seg, out_snap,
-                   out_snap_u, out_rel[0], out_rel[1], counters, floats)
+    status, states = _peel(model.q_ref.copy(), arrays, law, fixed, fopt, iopt,
+                           float(contact_energy), snaps, out[0], out[1], out[2], out[3],
+                           out[4], out_seg, out_snap, out_snap_u, out_rel[0], out_rel[1],
+                           counters, floats, bool(keep_states))
     n = int(counters[0])
     n_snaps = int(counters[2])
     rec = PathRecord(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(),
@@ -817,4 +881,6 @@ def run_peel(model, options, contact_energy, snapshot_u=()):
         rec.reason = _REASONS.get(status, "stopped")
     rec.landing = int(counters[5]) if counters[5] >= 0 else None
     rec.max_internal_energy, rec.max_peel_force = path_maxima(rec)
+    if keep_states:
+        rec.states = states[:n].copy()
     return rec
