@@ -481,6 +481,11 @@ class PeelResult:
     n_newton: int
     n_relax: int
     n_rejected: int
+    #: with ``simulate(setup, sensitivities=True)``: gradients of ``external_work``,
+    #: ``max_internal_energy``, ``contact_energy``, ``u_detach`` and ``max_peel_force`` w.r.t.
+    #: the nodal design ``(H_1..H_n, W_1..W_n)``, each shape (2n,); None otherwise and for a
+    #: peel that failed
+    sensitivities: dict | None = None
 
     @property
     def detached(self):
@@ -531,20 +536,68 @@ def contact_energy(setup, model=None):
     return vdw.work_of_adhesion(a.hamaker, a.r0) * A_c
 
 
-def simulate(setup):
+def _check_sensitivity_setup(setup):
+    if callable(setup.strip.height) or callable(setup.strip.width):
+        raise ValueError("sensitivities need a strip given by nodal values (height and width "
+                         "sequences on the design mesh), not callables")
+    if setup.adhesion.contact_forces != "potential":
+        raise ValueError(f"sensitivities need adhesion.contact_forces = 'potential' (a stored "
+                         f"energy), got {setup.adhesion.contact_forces!r}")
+    if setup.solver.reference_sections != "vertical":
+        raise ValueError("sensitivities need solver.reference_sections = 'vertical'")
+    if len(setup.strip.height) != len(setup.strip.width):
+        raise ValueError("sensitivities need height and width on the same design mesh")
+
+
+def contact_energy_design_gradient(setup, model):
+    """``dPi_c/d(H_1..H_n, W_1..W_n)`` of :func:`contact_energy` (its quadrature, exact for
+    any FE mesh), shape (2n,): zero on H, ``w_adh sum_k w_k N_i(S_k)`` on W_i."""
+    from .fem.sensitivity import design_jacobian
+
+    H, W = np.asarray(setup.strip.height), np.asarray(setup.strip.width)
+    jac = design_jacobian(model, H, W)
+    n = jac.n_design
+    g = np.zeros(2 * n)
+    w = vdw.work_of_adhesion(setup.adhesion.hamaker, setup.adhesion.r0) * model.points.weight
+    np.add.at(g, n + jac.point_index, (1.0 - jac.point_weight) * w)
+    np.add.at(g, n + jac.point_index + 1, jac.point_weight * w)
+    return g
+
+
+def simulate(setup, sensitivities=False):
     """Peel the strip of ``setup`` to detachment.
 
     Returns a :class:`PeelResult`; a strip that cannot be peeled within the budget gets
     ``status == "failed"`` with the reason (no exception, no NaN).
 
+    With ``sensitivities`` (strips given by nodal values, potential contact forces) the
+    result's ``sensitivities`` holds the gradients of its outputs w.r.t. the nodal design
+    (:mod:`peelshape.solve.sensitivity` gives the formulation); None if the peel failed, or,
+    with a :class:`PeelWarning` saying why, if a fold or maximum could not be located.
+
     Raises
     ------
     ValueError
-        Only for a setup the model cannot represent (e.g. ``|H'| >= 2``).
+        Only for a setup the model cannot represent (e.g. ``|H'| >= 2``), or, with
+        ``sensitivities``, one they are not defined for.
     """
+    if sensitivities:
+        _check_sensitivity_setup(setup)
     model = build_model(setup)
     Pc = contact_energy(setup, model)
-    rec = run_peel(model, setup.solver, Pc, setup.snapshot_u)
+    rec = run_peel(model, setup.solver, Pc, setup.snapshot_u, keep_states=sensitivities)
+    grads = None
+    if sensitivities and rec.status == "detached":
+        from .solve.sensitivity import PathContext, path_sensitivities
+
+        ctx = PathContext.of(model, setup.strip.height, setup.strip.width,
+                             setup.solver.end_rotation, setup.solver.tolerance)
+        try:
+            grads, _ = path_sensitivities(ctx, rec,
+                                          contact_energy_design_gradient(setup, model),
+                                          setup.solver.detach_fraction, Pc)
+        except (RuntimeError, NotImplementedError) as e:
+            warnings.warn(f"no sensitivities for this peel: {e}", PeelWarning, stacklevel=2)
     snaps = []
     for u, q in rec.snapshots:
         snaps.append(Snapshot(u, np.stack([q[0::3], q[1::3]], axis=-1),
@@ -561,4 +614,5 @@ def simulate(setup):
         u_detach=float(rec.u_detach) if ok else float(rec.u[-1] if len(rec.u) else 0.0),
         max_peel_force=float(rec.max_peel_force),
         status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
-        n_newton=rec.n_newton, n_relax=rec.n_relax, n_rejected=rec.n_rejected)
+        n_newton=rec.n_newton, n_relax=rec.n_relax, n_rejected=rec.n_rejected,
+        sensitivities=grads)

@@ -1,0 +1,210 @@
+"""Path sensitivities of one peel against central finite differences of full peels.
+
+Designs (51 nodes per curve, the 50-element design mesh): the reference strip (H 25, W 150);
+five benchmark shapes sampled on that mesh; the committed 4.2 optimum
+(studies/results/paper_4_2/best_design.csv); three random A.1 designs (seeded). For each, the
+gradient of ``simulate(setup, sensitivities=True)`` at the gradient accuracy (default 1e-3,
+the default peel) is checked in random directions ``v_i = d_i z_i`` (``z`` standard normal,
+so steps are relative to each variable) against ``(f(d + h v) - f(d - h v)) / 2h`` of peels
+at accuracy 1e-7, for ``h`` = 1e-2 .. 1e-5.  Relative error ``|g.v - fd| / |fd|``; per design
+and output the worst over the directions of the error at the best step (in brackets: the
+error relative to ``sum_i |g_i v_i|``, which cancellation in ``g.v`` does not inflate).  A
+second table differentiates the located values instead (the final fold and the maxima
+located to round-off by the sensitivity code, ``info["located"]``; peels at the gradient
+accuracy): those converge where differences of peels are limited by the peel's noise.  Then
+the cost of value + gradient against the peel alone (best of repeats; pin to one core with
+taskset).  The output of a full run is benchmarks/results/gradient_check.txt.
+
+    taskset -c 0 python benchmarks/gradient_check.py [--directions 5] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from peelshape import PeelSetup, Strip, simulate
+from peelshape.geometry import DesignSpace, benchmark_shape
+from peelshape.operators.kernels import sample_designs
+from peelshape.simulate import build_model, contact_energy, contact_energy_design_gradient
+from peelshape.solve.driver import run_peel
+from peelshape.solve.sensitivity import PathContext, path_sensitivities
+
+ROOT = Path(__file__).resolve().parents[1]
+OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
+           "max_peel_force")
+STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
+#: Outputs also checked against differences of their located values (the final fold and the
+#: maxima located to round-off by the sensitivity code, peels at the gradient accuracy).
+LOCATED = ("external_work", "max_internal_energy", "u_detach", "max_peel_force")
+N_DESIGN = 51
+BENCHMARK = (("I", "I"), ("II", "III"), ("III", "V"), ("IV", "II"), ("V", "IV"))
+
+
+def designs(seed=0):
+    """``{name: d}``, ``d = (H_1..H_51, W_1..W_51)``."""
+    out = {"reference": np.concatenate([np.full(N_DESIGN, 25.0), np.full(N_DESIGN, 150.0)])}
+    for h, w in BENCHMARK:
+        _, H, W, _ = benchmark_shape(h, w, n_el_design=N_DESIGN - 1)
+        out[f"benchmark {h}/{w}"] = np.concatenate([H, W])
+    best = np.genfromtxt(ROOT / "studies/results/paper_4_2/best_design.csv", delimiter=",",
+                         names=True)
+    out["4.2 optimum"] = np.concatenate([best["H"], best["W"]])
+    X = sample_designs(DesignSpace(), 3, np.random.default_rng(seed)).X
+    for i, x in enumerate(X):
+        out[f"A.1 random {i}"] = np.asarray(x, float)
+    return out
+
+
+def setup_of(d, accuracy):
+    n = d.size // 2
+    return PeelSetup(Strip(tuple(d[:n]), tuple(d[n:]))).with_options(accuracy=accuracy)
+
+
+def check(d, n_dir, rng, grad_accuracy=1e-3, fd_accuracy=1e-7, steps=STEPS):
+    """Directional checks of one design.
+
+    Returns
+    -------
+    (result, rows) : the PeelResult with sensitivities, and per output a list over the
+        directions of ``(g.v, {h: fd})``.
+    """
+    s = setup_of(d, grad_accuracy)
+    res = simulate(s, sensitivities=True)
+    if not res.detached:
+        raise RuntimeError(f"design does not detach: {res.reason}")
+    object.__setattr__(res, "info", path_info(s))
+    rows = {k: [] for k in OUTPUTS}
+    located = {k: [] for k in LOCATED}
+    for _ in range(n_dir):
+        v = d * rng.standard_normal(d.size)
+        fds = {k: {} for k in OUTPUTS}
+        fdl = {k: {} for k in LOCATED}
+        for h in steps:
+            rp = simulate(setup_of(d + h * v, fd_accuracy))
+            rm = simulate(setup_of(d - h * v, fd_accuracy))
+            for k in OUTPUTS:
+                fds[k][h] = (getattr(rp, k) - getattr(rm, k)) / (2 * h)
+            try:
+                ip = path_info(setup_of(d + h * v, grad_accuracy))["located"]
+                im = path_info(setup_of(d - h * v, grad_accuracy))["located"]
+            except (RuntimeError, NotImplementedError) as e:
+                print(f"    (located values at h = {h:g}: {e})")
+                continue
+            for k in LOCATED:
+                fdl[k][h] = (ip[k] - im[k]) / (2 * h)
+        for k in OUTPUTS:
+            g = res.sensitivities[k]
+            rows[k].append((float(g @ v), fds[k], float(np.abs(g * v).sum())))
+        for k in LOCATED:
+            g = res.sensitivities[k]
+            located[k].append((float(g @ v), fdl[k], float(np.abs(g * v).sum())))
+    return res, rows, located
+
+
+def path_info(setup):
+    """The path sensitivities' report (refined folds, the located maxima)."""
+    model = build_model(setup)
+    Pc = contact_energy(setup, model)
+    rec = run_peel(model, setup.solver, Pc, keep_states=True)
+    ctx = PathContext.of(model, setup.strip.height, setup.strip.width)
+    return path_sensitivities(ctx, rec, contact_energy_design_gradient(setup, model),
+                              setup.solver.detach_fraction, Pc)[1]
+
+
+def best_errors(rows):
+    """Per direction: ``(best step, relative error there, error at every step, error there
+    relative to the scale sum_i |g_i v_i|)`` (the second measure is not inflated by
+    cancellation in the directional derivative)."""
+    out = []
+    for g, fds, scale in rows:
+        errs = {h: abs(g - fd) / max(abs(fd), 1e-300) for h, fd in fds.items()}
+        h = min(errs, key=errs.get)
+        out.append((h, errs[h], errs, abs(g - fds[h]) / max(scale, 1e-300)))
+    return out
+
+
+def cost(d, repeat=7):
+    """``(peel alone, value + gradient)`` in seconds, best of ``repeat``."""
+    s = setup_of(d, 1e-3)
+    simulate(s, sensitivities=True)
+    t_peel, t_grad = np.inf, np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        simulate(s)
+        t_peel = min(t_peel, time.perf_counter() - t)
+        t = time.perf_counter()
+        simulate(s, sensitivities=True)
+        t_grad = min(t_grad, time.perf_counter() - t)
+    return t_peel, t_grad
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--directions", type=int, default=5)
+    ap.add_argument("--grad-accuracy", type=float, default=1e-3)
+    ap.add_argument("--quick", action="store_true", help="reference strip and one random design")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", nargs="*", help="design names to check (default: all)")
+    args = ap.parse_args(argv)
+    ds = designs(args.seed)
+    if args.quick:
+        ds = {k: ds[k] for k in ("reference", "A.1 random 0")}
+    if args.only:
+        ds = {k: ds[k] for k in args.only}
+    rng = np.random.default_rng(args.seed + 1)
+    print(f"gradient at accuracy {args.grad_accuracy:g}, central FD of peels at accuracy 1e-7, "
+          f"steps h = {', '.join(f'{h:g}' for h in STEPS)} (relative to each variable), "
+          f"{args.directions} random directions per design")
+    print("per design and output: worst over the directions of the relative error at the best "
+          "step [the steps chosen]; then the error at each step for the worst direction\n")
+    worst_all, worst_loc = {}, {}
+    for name, d in ds.items():
+        t = time.perf_counter()
+        res, rows, located = check(d, args.directions, rng, args.grad_accuracy)
+        cands = res.info["max_internal_energy_candidates"]
+        gap = (f", next local max of Pi_int {(cands[0][0] - cands[1][0]) / cands[0][0]:.1e} "
+               f"lower" if len(cands) > 1 else "")
+        info = (f"u_inf {res.u_detach:.4f}, {res.n_snaps} snaps, Pi_int^max {res.info['max_internal_energy']}"
+                f"{gap}; {time.perf_counter() - t:.0f} s")
+        print(f"{name}  ({info})")
+        for k in OUTPUTS:
+            be = best_errors(rows[k])
+            i = int(np.argmax([e for _, e, _, _ in be]))
+            worst = be[i][1]
+            worst_all[(name, k)] = (worst, max(s for _, _, _, s in be))
+            sweep = "  ".join(f"{h:g}:{e:.1e}" for h, e in be[i][2].items())
+            hs = ",".join(f"{h:g}" for h, _, _, _ in be)
+            print(f"  {k:20s} worst {worst:8.2e} (scaled {worst_all[(name, k)][1]:8.2e})  "
+                  f"[{hs}]   sweep {sweep}")
+        for k in LOCATED:
+            be = best_errors(located[k])
+            i = int(np.argmax([e for _, e, _, _ in be]))
+            worst_loc[(name, k)] = (be[i][1], max(s for _, _, _, s in be))
+            sweep = "  ".join(f"{h:g}:{e:.1e}" for h, e in be[i][2].items())
+            print(f"  {k + ' (located)':30s} worst {be[i][1]:8.2e} (scaled "
+                  f"{worst_loc[(name, k)][1]:8.2e})   sweep {sweep}")
+    print("\nsummary: worst relative error per design at the best FD step, relative to |fd| "
+          "(and to sum_i |g_i v_i|)")
+    short = {"external_work": "Pi_ext", "max_internal_energy": "Pi_int^max",
+             "contact_energy": "Pi_c", "u_detach": "u_inf", "max_peel_force": "P_max"}
+    print(f"  {'design':22s} " + "  ".join(f"{short[k]:>19s}" for k in OUTPUTS))
+    for name in ds:
+        print(f"  {name:22s} " + "  ".join(
+            f"{worst_all[(name, k)][0]:8.1e} ({worst_all[(name, k)][1]:7.1e})" for k in OUTPUTS))
+    print("\nagainst differences of the located values (final fold and maxima located to "
+          "round-off, peels at the gradient accuracy): worst relative error per design")
+    print(f"  {'design':22s} " + "  ".join(f"{short[k]:>19s}" for k in LOCATED))
+    for name in ds:
+        print(f"  {name:22s} " + "  ".join(
+            f"{worst_loc[(name, k)][0]:8.1e} ({worst_loc[(name, k)][1]:7.1e})" for k in LOCATED))
+    tp, tg = cost(next(iter(ds.values())))
+    print(f"\ncost ({next(iter(ds))}, default accuracy): peel {tp * 1e3:.1f} ms, value + gradient "
+          f"{tg * 1e3:.1f} ms, ratio {tg / tp:.2f}")
+
+
+if __name__ == "__main__":
+    main()
