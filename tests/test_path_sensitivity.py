@@ -331,15 +331,36 @@ def test_sensitivity_errors_and_failed_peels():
     assert simulate(setup_of(D_REF)).sensitivities is None
 
 
+def test_a_maximum_at_the_fold_takes_the_fold_state_derivative():
+    """The plumbing of the fold case: with the sampled Pi_int raised at the last state (the
+    branch's end before the final fold), the gradient is the fold state's."""
+    s, model, Pc, rec, ctx = peel_with_states(D_REF)
+    rec.internal_energy[-1] = rec.internal_energy.max() + 1.0
+    g, info = ps.path_sensitivities(ctx, rec, contact_energy_design_gradient(s, model),
+                                    s.solver.detach_fraction, Pc)
+    assert info["max_internal_energy"] == "fold"
+    f = info["folds"][-1]
+    ref = ps.fold_state_derivative(ctx, f, ctx.internal_energy_partial(f.q),
+                                   ctx.beam_residual(f.q))
+    np.testing.assert_allclose(g["max_internal_energy"], ref, rtol=1e-12, atol=1e-12)
+
+
 @pytest.mark.slow
 def test_gradient_check_table():
-    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (about 1 min)."""
+    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (about 4 min)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import gradient_check as gc
 
     rng = np.random.default_rng(1)
     for name, d in gc.designs().items():
-        res, rows = gc.check(d, 5, rng)
+        res, rows, located = gc.check(d, 5, rng)
         for k in ("external_work", "u_detach", "max_peel_force"):
             worst = max(e for _, e, _, _ in gc.best_errors(rows[k]))
             assert worst <= 1e-3, (name, k, worst)
+        for k in gc.LOCATED:
+            if k == "max_internal_energy" and name == "benchmark V/IV":
+                continue        # two maxima 3.3e-6 apart: a kink, crossed by every step
+            if k == "external_work" and res.n_snaps:
+                continue        # partial snaps are not located
+            worst = max(e for _, e, _, _ in gc.best_errors(located[k]))
+            assert worst <= 1e-4, (name, k, worst)

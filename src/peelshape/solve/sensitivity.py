@@ -20,10 +20,13 @@ Terms
   ``du_f/dd = -(phi^T dR/dd) / (phi^T b)``, ``K_ff phi = 0``; the landing state moves with the
   fold: ``- P_land du_f/dd``.  Together: each partial snap adds
   ``(P_before - P_after) du_s/dd``, the final fold ``P_f du_f/dd``;
-- snaps that release no energy (``released < SPURIOUS_SNAP * Pi_c``: a Newton failure next to
-  a fold whose relaxation lands on the next micro-fold's sheet, see below; at accuracy 1e-7
-  the driver counts 10-30 of them within 1e-5 in u of the final fold) get the envelope terms
-  only (their location weight ``P_before - P_after`` is ~ 0).
+- snaps without a limit point get the envelope terms only: those that release no energy
+  (``released < SPURIOUS_SNAP * Pi_c``: a Newton failure next to a fold whose relaxation lands
+  on the next micro-fold's sheet, see below; at accuracy 1e-7 the driver counts 10-30 of them
+  within 1e-5 in u of the final fold; location weight ``P_before - P_after`` ~ 0), and those
+  whose branch has no fold within their bracket (a Newton failure of coarse steps on a branch
+  that goes on, its relaxation landing back on it: a perturbed A.1 design at accuracy 1e-3
+  has two, releasing 2e-4 and 4e-4, that are absent at accuracy 1e-7).
 
 **The fold** is refined for the sensitivities, not taken at the last recorded state: there
 ``u_f - u_last`` is up to the bracket ``accuracy * max(u, 1) / 10``, and the last state's
@@ -57,7 +60,9 @@ a branch end before a fold (the maximum of ``Pi_int`` sits at the fold when ``Pi
 rises there, as ``sqrt(u_f - u)``): the value converges to ``v(q_f)`` and its gradient is the
 fold state's total derivative (:func:`fold_state_derivative`), checked against refined folds of
 perturbed designs to 1e-6.  Where two maxima are equal the maximum is not differentiable (a
-kink): the gradient is that of the larger located one.
+kink): the gradient is that of the larger located one (benchmark V/IV: differences with steps
+>= 1e-5 cross the switch and disagree by O(1); with steps of 1e-6 .. 1e-7, below it, the
+located maximum's differences agree to 4e-8 in 5 random directions).
 
 **u_inf**: the fold location ``du_f/dd``.  Gradual detachment (no fold): the driver's
 ``u_inf`` is its first state past ``Pi_adh = -detach_fraction * Pi_c`` (a step-resolution
@@ -77,18 +82,16 @@ compiled state partials.
 Neglected
 ---------
 - The step and bracket sequence of the driver (a piecewise-constant function of the design):
-  the gradients are those of the converged path (the limit ``accuracy -> 0``: the final fold
-  and the maxima located to round-off, ``info["located"]`` of :func:`path_sensitivities`),
-  which central differences of the located values match to 2e-8 .. 2e-7 and those of peels at
-  accuracy 1e-7 to their noise (see benchmarks/gradient_check.py); the value of a peel at
-  accuracy ``a`` differs from the located one by ``O(a)``.
-- Snaps releasing less than :data:`SPURIOUS_SNAP` Pi_c are treated as continuations: their
-  location term, weighted by ``P_before - P_after`` (< 1e-9 here), is dropped.
-- The landing state of a partial snap is taken at the upper end of the fold's bracket (where
-  the driver computed it) and the branch's end at the refined fold: ``O(bracket)`` in the
-  envelope term of the landing state.
-- Partial snaps are not located in ``info["located"]["external_work"]`` (the value keeps the
-  driver's sampling of them).
+  the gradients are those of the converged path (the limit ``accuracy -> 0``: the folds and the
+  maxima located to round-off, ``info["located"]`` of :func:`path_sensitivities`), which
+  central differences of the located values match to 1e-8 .. 4e-5 (relative to ``sum_i |g_i
+  v_i|``: 1e-9 .. 2e-6) and those of peels at accuracy 1e-7 to their noise (1e-5 relative to
+  ``sum_i |g_i v_i|``, see benchmarks/gradient_check.py); the value of a peel at accuracy ``a``
+  differs from the located one by ``O(a)``.
+- Snaps without a limit point (above): their location term, weighted by ``P_before -
+  P_after``, is dropped; the driver's released energy there is an artefact of its steps.
+- Nothing else: a partial snap's landing state is re-solved at the refined fold's lift (the
+  driver lands at its bracket's end) for its envelope term.
 """
 
 from __future__ import annotations
@@ -479,7 +482,7 @@ def _bordered_solve(T, b, l, f, g):
     return x1 - x2 * y, y
 
 
-def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25):
+def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25, u_limit=np.inf):
     """Locate the fold of the branch through the equilibrium ``q0`` (just before it).
 
     The branch is parametrised by ``a = l^T (q - q0)``, ``l`` the unit tangent at ``q0``;
@@ -496,6 +499,8 @@ def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25):
         Estimate of the fold lift (the driver's ``u_inf`` or snap lift).
     max_secant, max_newton : int
         Iteration budgets.
+    u_limit : float
+        No fold beyond this lift is looked for (a partial snap's: the end of its bracket).
 
     Returns
     -------
@@ -550,7 +555,7 @@ def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25):
     h = min(2.0 * max(u_guess - u0, 1e-9 * max(u0, 1.0)) / s0, MAX_FOLD_STEP)
     u_aa = -s0 / max(h, 1e-300)
     side = 0
-    for _ in range(max_secant + 40):
+    for _ in range(max_secant + 100):
         if a_hi is None:
             a = a_lo + h
         else:                                   # regula falsi, Illinois-weighted
@@ -565,9 +570,14 @@ def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25):
             if a_hi is not None:
                 raise RuntimeError("fold refinement: lost the branch inside the bracket")
             h *= 0.25
-            if h < 1e-12:
-                raise RuntimeError("fold refinement: no equilibrium beyond the branch's end")
+            if h < 1e-9 * max(abs(a_lo), 1.0):
+                raise RuntimeError(
+                    f"the branch ends at u = {q_lo[PRESCRIBED] - ctx.y_ref:.9g} without a limit "
+                    f"point (du/da = {g_lo:.3g} there, no equilibrium beyond): its location "
+                    f"has no derivative")
             continue
+        if q[PRESCRIBED] - ctx.y_ref > u_limit:
+            raise RuntimeError(f"no limit point of the branch below u = {u_limit:.9g}")
         t, g = tangent(T)
         if abs(a - a_lo) > 1e-6 * abs(a):
             u_aa = (g - g_lo) / (a - a_lo)
@@ -579,9 +589,8 @@ def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25):
                 g_hi *= 0.5
             a_lo, g_lo, q_lo, t_lo = a, g, q, t
             side = 1
-            if a_hi is None:
-                slope = u_aa if u_aa < 0.0 else -np.inf
-                h = min(2.0 * h, max(1.5 * (-g / slope), 0.25 * h))
+            if a_hi is None:                # grow, but not far past the extrapolated zero
+                h = min(2.0 * h, max(1.5 * (-g / u_aa), 0.25 * h)) if u_aa < 0.0 else 2.0 * h
         else:
             if a_hi is not None and side == -1:
                 g_lo *= 0.5
@@ -696,18 +705,35 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     folds = {}                       # index of the last state before a fold -> Fold
 
     g_ext = -ctx.energy_gradient(Q[0], P[0])
+    snap_shift = 0.0
     starts = [i for i in range(1, n_rec) if br[i] != br[i - 1]]
     for j, i in enumerate(starts):
         u_s, released = rec.snaps[j]
-        if released < SPURIOUS_SNAP * contact_energy:
+        fold = None
+        if released >= SPURIOUS_SNAP * contact_energy:
+            try:        # a fold within the bracket [u_before, u_land] (and as far again)?
+                fold = refine_fold(ctx, Q[i - 1], u_s, u_limit=2.0 * u[i] - u[i - 1])
+            except RuntimeError:
+                fold = None
+        if fold is None:
+            # no limit point: the driver's Newton failed on a branch that goes on (coarse
+            # steps through a stiff stretch), its relaxation landed back on it
             info["spurious_snaps"] += 1
             g_ext += ctx.energy_gradient(Q[i - 1], P[i - 1]) - ctx.energy_gradient(Q[i], P[i])
             continue
-        fold = refine_fold(ctx, Q[i - 1], u_s)
         folds[i - 1] = fold
         info["folds"].append(fold)
-        g_ext += (ctx.energy_gradient(fold.q, fold.P) + (fold.P - P[i]) * fold.du
-                  - ctx.energy_gradient(Q[i], P[i]))
+        # the landing branch at the fold's lift (the driver landed at its bracket's end)
+        q_l, R_l, _ = equilibrium_at(ctx, Q[i], fold.u)
+        P_l = float(R_l[PRESCRIBED])
+        g_ext += (ctx.energy_gradient(fold.q, fold.P) + (fold.P - P_l) * fold.du
+                  - ctx.energy_gradient(q_l, P_l))
+        # the located work: this snap's end and start at the fold instead of the driver's
+        # bookkeeping E_before + P_before (u_land - u_before) - E_land
+        E = lambda q: sum(ctx.assemble(q, False)[2:])
+        snap_shift += (E(fold.q) - E(q_l)) - (
+            rec.internal_energy[i - 1] + rec.adhesion_energy[i - 1]
+            + P[i - 1] * (u[i] - u[i - 1]) - rec.internal_energy[i] - rec.adhesion_energy[i])
     last = n_rec - 1
     gradual = rec.landing is None and u[last] == rec.u_detach and abs(
         rec.adhesion_energy[last]) < detach_fraction * contact_energy
@@ -727,7 +753,8 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         _, _, e_int, e_adh = ctx.assemble(q_c, False)
         E_last = rec.internal_energy[last] + rec.adhesion_energy[last]
         info["located"] = {"u_detach": u_c,
-                           "external_work": float(rec.work[last] + e_int + e_adh - E_last)}
+                           "external_work": float(rec.work[last] + e_int + e_adh - E_last
+                                                  + snap_shift)}
     else:
         fold = refine_fold(ctx, Q[last], rec.u_detach)
         folds[last] = fold
@@ -735,12 +762,12 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         g_u = fold.du
         g_ext += ctx.energy_gradient(fold.q, fold.P) + fold.P * fold.du
         info["final"] = "fold"
-        # the values the gradients are of (the final fold located to round-off; partial
-        # snaps, if any, at the driver's sampling)
+        # the values the gradients are of (the folds located to round-off)
         _, _, e_int, e_adh = ctx.assemble(fold.q, False)
         E_last = rec.internal_energy[last] + rec.adhesion_energy[last]
         info["located"] = {"u_detach": fold.u,
-                           "external_work": float(rec.work[last] + e_int + e_adh - E_last)}
+                           "external_work": float(rec.work[last] + e_int + e_adh - E_last
+                                                  + snap_shift)}
 
     keep = [i for i in range(len(u)) if i != rec.landing]
     out = {"external_work": g_ext, "u_detach": g_u,
