@@ -578,7 +578,8 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
                 du *= max(STEP_SHRINK_MIN, STEP_SAFETY * ratio ** (-1.0 / 3.0))
                 continue
             # the curves P(u), Pi_int(u) resolved for their maxima: the miss of the parabola
-            # through the last three states (~ du^3 times the third derivative) against accuracy * their scale
+            # through the last three states (~ du^3 times the third derivative) against
+            # accuracy times their largest value so far
             if n_hist >= 3:
                 mP = abs(P_new - _parabola(hist_u, hist_P, n_hist, u_new))
                 mI = abs(e_int - _parabola(hist_u, hist_I, n_hist, u_new))
@@ -631,7 +632,7 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
             continue
         else:
             # Newton failed: halve the step; the fold is reached when the step is below
-            # accuracy * max(u, 1), having failed there
+            # FOLD_SHARE * accuracy * max(u, 1), having failed there
             u_hi = u_new
             du *= 0.5
             if du >= fold_tol * max(u, 1.0):
