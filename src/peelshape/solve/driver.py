@@ -749,16 +749,12 @@ class PathRecord:
     states: np.ndarray | None = None
 
 
-def refined_maximum(u, v, branch, keep):
-    """Largest value of ``v`` over the states ``keep`` (indices), refined by the parabola
-    through the sampled maximum and its two neighbours when they lie on the same branch (an
-    interior maximum); the sampled value otherwise (a maximum at a branch end, e.g. the fold).
-    """
-    keep = np.asarray(keep)
-    if keep.size == 0:
-        return 0.0
+def _sampled_maximum(u, v, branch, keep):
+    """The sampled maximum of ``v`` over the states ``keep`` and, where it is interior (its two
+    neighbours kept and on its branch) and the parabola through the three has its vertex
+    between them, that vertex: ``(k, None)`` or ``(k, (x0, x1, x2, c1, c2, xv))`` with the
+    abscissas relative to ``u[k]`` and ``p(x) = v[k] + c1 x + c2 x^2``."""
     k = int(keep[np.argmax(v[keep])])
-    best = float(v[k])
     if 0 < k < len(v) - 1 and k - 1 in keep and k + 1 in keep \
             and branch[k - 1] == branch[k] == branch[k + 1]:
         x0, x1, x2 = u[k - 1] - u[k], 0.0, u[k + 1] - u[k]
@@ -771,7 +767,23 @@ def refined_maximum(u, v, branch, keep):
             c1 = d01 - c2 * (x0 + x1)       # p(x) = y1 + c1 x + c2 x^2 (x1 = 0)
             xv = -c1 / (2.0 * c2)
             if x0 <= xv <= x2:
-                best = max(best, float(y1 + c1 * xv + c2 * xv * xv))
+                return k, (x0, x1, x2, c1, c2, xv)
+    return k, None
+
+
+def refined_maximum(u, v, branch, keep):
+    """Largest value of ``v`` over the states ``keep`` (indices), refined by the parabola
+    through the sampled maximum and its two neighbours when they lie on the same branch (an
+    interior maximum); the sampled value otherwise (a maximum at a branch end, e.g. the fold).
+    """
+    keep = np.asarray(keep)
+    if keep.size == 0:
+        return 0.0
+    k, vertex = _sampled_maximum(u, v, branch, keep)
+    best = float(v[k])
+    if vertex is not None:
+        _, _, _, c1, c2, xv = vertex
+        best = max(best, float(v[k] + c1 * xv + c2 * xv * xv))
     return best
 
 
@@ -790,22 +802,14 @@ def refined_maximum_weights(u, v, branch, keep):
     keep = np.asarray(keep)
     if keep.size == 0:
         return np.zeros(0, np.int64), np.zeros(0), False
-    k = int(keep[np.argmax(v[keep])])
-    if 0 < k < len(v) - 1 and k - 1 in keep and k + 1 in keep \
-            and branch[k - 1] == branch[k] == branch[k + 1]:
-        x0, x1, x2 = u[k - 1] - u[k], 0.0, u[k + 1] - u[k]
-        y0, y1, y2 = v[k - 1], v[k], v[k + 1]
-        d01 = (y1 - y0) / (x1 - x0)
-        d12 = (y2 - y1) / (x2 - x1)
-        c2 = (d12 - d01) / (x2 - x0)
-        if c2 < 0.0:
-            c1 = d01 - c2 * (x0 + x1)
-            xv = -c1 / (2.0 * c2)
-            if x0 <= xv <= x2 and y1 + c1 * xv + c2 * xv * xv >= y1:
-                w = np.array([(xv - x1) * (xv - x2) / ((x0 - x1) * (x0 - x2)),
-                              (xv - x0) * (xv - x2) / ((x1 - x0) * (x1 - x2)),
-                              (xv - x0) * (xv - x1) / ((x2 - x0) * (x2 - x1))])
-                return np.array([k - 1, k, k + 1]), w, True
+    k, vertex = _sampled_maximum(u, v, branch, keep)
+    if vertex is not None:
+        x0, x1, x2, c1, c2, xv = vertex
+        if v[k] + c1 * xv + c2 * xv * xv >= v[k]:
+            w = np.array([(xv - x1) * (xv - x2) / ((x0 - x1) * (x0 - x2)),
+                          (xv - x0) * (xv - x2) / ((x1 - x0) * (x1 - x2)),
+                          (xv - x0) * (xv - x1) / ((x2 - x0) * (x2 - x1))])
+            return np.array([k - 1, k, k + 1]), w, True
     return np.array([k]), np.ones(1), False
 
 
