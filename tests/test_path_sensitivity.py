@@ -364,3 +364,34 @@ def test_gradient_check_table():
                 continue        # partial snaps are not located
             worst = max(e for _, e, _, _ in gc.best_errors(located[k]))
             assert worst <= 1e-4, (name, k, worst)
+
+
+def test_a_staircase_of_partial_snaps_at_tight_accuracy():
+    """A coarse FE mesh (40 elements, 11 design nodes) peels in a staircase of ~15 partial
+    snaps; at accuracy 1e-7 each shows as a cluster of micro-snaps (snap_clusters). The
+    gradient of Pi_ext against central differences of peels at accuracy 1e-7: observed 4e-5 and
+    3e-7 in two directions; counting each micro-snap as a snap of its own gave 10 % and 30 %."""
+    n = 11
+    H = 17 + 3 * np.sin(np.linspace(0, 3, n))
+    W = 135 + 20 * np.cos(np.linspace(0, 2, n))
+
+    def setup(H, W):
+        return PeelSetup(Strip(tuple(H), tuple(W))).with_options(n_elements=40, accuracy=1e-7)
+
+    r = simulate(setup(H, W), sensitivities=True)
+    assert r.status == "detached" and r.n_snaps > 30     # micro-snaps included
+    s0, model = setup(H, W), build_model(setup(H, W))
+    Pc = contact_energy(s0, model)
+    rec = driver.run_peel(model, s0.solver, Pc, keep_states=True)
+    starts = [i for i in range(1, len(rec.u)) if rec.branch[i] != rec.branch[i - 1]]
+    clusters = ps.snap_clusters(starts, rec.u, rec.snaps)
+    assert 10 <= len(clusters) < r.n_snaps / 2
+    rng = np.random.default_rng(0)
+    h = 1e-3
+    for _ in range(2):
+        v = rng.standard_normal(2 * n)
+        p = simulate(setup(H + h * v[:n], W + h * v[n:]))
+        m = simulate(setup(H - h * v[:n], W - h * v[n:]))
+        fd = (p.external_work - m.external_work) / (2 * h)
+        g = r.sensitivities["external_work"] @ v
+        assert abs(g - fd) <= 5e-4 * abs(fd)

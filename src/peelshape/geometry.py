@@ -556,6 +556,36 @@ class GenomeSpace:
             return np.zeros(C.shape[:-2] + (0,))
         return np.concatenate(parts, axis=-1)
 
+    def constraint_jacobian(self, X):
+        """Jacobian of :meth:`constraint_values` (the ``|d_i|`` form).
+
+        Exact wherever every second difference ``d_i != 0``; at ``d_i = 0`` (where the
+        constraint is ``-1``, far from active) the row of the ``+d_i`` side is taken. Gradient
+        methods should use the pair form (:meth:`constraint_values_pairs`), which is linear.
+
+        Parameters
+        ----------
+        X : array_like, shape (..., k n)
+
+        Returns
+        -------
+        ndarray, shape (..., n_constr, k n)
+        """
+        C = self.to_curves(X)
+        J = self.constraint_jacobian_pairs(X)
+        m, v = self.n_curv_constr, int(self.has_volume)
+        rows = [J[..., :v, :]]
+        k = v
+        for j, spec in enumerate(self.curves):
+            if spec.curv_max is None:
+                continue
+            F = C[..., j, :]
+            d = F[..., 2:] - 2.0 * F[..., 1:-1] + F[..., :-2]
+            rows.append(np.where((d >= 0)[..., None], J[..., k:k + m, :],
+                                 J[..., k + m:k + 2 * m, :]))
+            k += 2 * m
+        return np.concatenate(rows, axis=-2)
+
     def constraint_jacobian_pairs(self, X):
         """Jacobian of :meth:`constraint_values_pairs` (exact).
 
@@ -781,6 +811,11 @@ class DesignSpace:
         """Jacobian of :meth:`constraint_values_pairs`, shape (..., 1 + 4 (n - 2), 2n) (exact;
         the curvature rows are constant)."""
         return self.genome.constraint_jacobian_pairs(X)
+
+    def constraint_jacobian(self, X):
+        """Jacobian of :meth:`constraint_values`, shape (..., 1 + 2 (n - 2), 2n); see
+        :meth:`GenomeSpace.constraint_jacobian` (one-sided where a second difference is 0)."""
+        return self.genome.constraint_jacobian(X)
 
 
 # ---------------------------------------------------------------------------------------------

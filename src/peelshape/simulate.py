@@ -536,7 +536,10 @@ def contact_energy(setup, model=None):
     return vdw.work_of_adhesion(a.hamaker, a.r0) * A_c
 
 
-def _check_sensitivity_setup(setup):
+def check_sensitivity_setup(setup):
+    """Raise ValueError unless :func:`simulate` can form the design sensitivities of ``setup``
+    (nodal strips on one design mesh, potential contact forces, vertical reference sections).
+    """
     if callable(setup.strip.height) or callable(setup.strip.width):
         raise ValueError("sensitivities need a strip given by nodal values (height and width "
                          "sequences on the design mesh), not callables")
@@ -582,7 +585,7 @@ def simulate(setup, sensitivities=False):
         ``sensitivities``, one they are not defined for.
     """
     if sensitivities:
-        _check_sensitivity_setup(setup)
+        check_sensitivity_setup(setup)
     model = build_model(setup)
     Pc = contact_energy(setup, model)
     rec = run_peel(model, setup.solver, Pc, setup.snapshot_u, keep_states=sensitivities)

@@ -29,6 +29,22 @@ Constraint layout (``G <= 0`` feasible, ``n_ieq_constr = space.n_constr + 1``)::
                  1.0  not peeled: the design leaves the    (status 2, STATUS_SKIPPED)
                       box (xl/xu), which no G column shows
 
+With ``constraints="pairs"`` the curvature columns are the linear pairs of
+:meth:`DesignSpace.constraint_values_pairs` (``+d_i`` then ``-d_i`` per curve,
+``n_ieq_constr = space.n_constr_pairs + 1``): the same feasible set and the same CV (at most one
+of a pair is positive), differentiable everywhere (for gradient methods).
+
+Gradients (``problem.evaluate(X, return_values_of=["F", "dF", "G", "dG"])``): ``dF`` (m, n_obj,
+n_var) is the exact design gradient of F (docs/model.md §7: the path sensitivities of
+``simulate(..., sensitivities=True)`` through the normalisation and the cost); ``dG`` (m,
+n_ieq_constr, n_var) holds the exact Jacobian of the geometric columns (volume, curvature; in
+the ``abs`` form one-sided where a second difference is 0) and 0 in the peel column. With dF
+the extra keys ``grad_status`` (:data:`GRAD_EXACT` 0, :data:`GRAD_NONE` 1: not detached or not
+peeled, :data:`GRAD_FAILED` 2: detached, sensitivities not formed) and ``d_Pi_ext``,
+``d_Pi_int_max``, ``d_Pi_c``, ``d_u_inf`` (m, n_var) are set; dF is 0.0, never NaN, wherever
+``grad_status != 0``, and the failed flag (CV > 0, status 1) marks the designs that did not
+detach. Gradients are not defined through the repair (``repair=True`` refuses dF).
+
 Every design that did not detach therefore has ``CV > 0``. Non-finite genomes are skipped,
 their geometric columns set to 1.0: G, F and every extra key are finite for every
 individual (NaN in G breaks pymoo's tournaments); only ``X_eval`` repeats such a genome as
@@ -52,6 +68,8 @@ import numbers
 from dataclasses import fields
 from typing import NamedTuple
 
+import warnings
+
 import numpy as np
 from pymoo.core.problem import Problem
 
@@ -59,10 +77,16 @@ from peelshape.errors import GeometryError
 from peelshape.evaluation import SerialRunner, limit_threads
 from peelshape.geometry import DesignSpace
 from peelshape.operators.kernels import repair_designs
-from peelshape.simulate import Adhesion, PeelSetup, Solver, Strip, simulate
+from peelshape.simulate import (COLUMNS, Adhesion, PeelSetup, PeelWarning, Solver, Strip,
+                                check_sensitivity_setup, simulate)
 
 __all__ = [
     "FAILED_COST",
+    "GRAD_EXACT",
+    "GRAD_NONE",
+    "GRAD_FAILED",
+    "CONSTRAINT_FORMS",
+    "GRADIENT_KEYS",
     "STATUS_DETACHED",
     "STATUS_FAILED",
     "STATUS_SKIPPED",
@@ -84,6 +108,16 @@ __all__ = [
 
 #: Objective value of every design that did not detach (large, finite: never NaN or inf).
 FAILED_COST = 1e6
+
+#: ``out["grad_status"]`` codes (only when dF is requested): the gradient is exact; there is
+#: none because the design did not detach (or was not peeled); the design detached but its
+#: sensitivities could not be formed (a fold or maximum not located; counted in
+#: ``problem.n_gradient_failures``). dF is 0.0 wherever it is not exact (never NaN).
+GRAD_EXACT, GRAD_NONE, GRAD_FAILED = 0, 1, 2
+
+#: Forms of the curvature constraints in G: ``|d_i| <= b`` (one column each, the paper's) or
+#: the linear pairs ``+-d_i <= b`` (two columns each; for gradient methods).
+CONSTRAINT_FORMS = ("abs", "pairs")
 
 #: ``out["status"]`` codes.
 STATUS_DETACHED, STATUS_FAILED, STATUS_SKIPPED, STATUS_DEFECT = 0, 1, 2, 3
@@ -140,10 +174,13 @@ class PeelJob(NamedTuple):
     contact_length: float
     n_el_h: int
     solver_options: dict
+    #: Also the design gradients (``simulate(..., sensitivities=True)``).
+    gradients: bool = False
 
 
-def peel_setup(height, width, length, contact_length, n_el_h, solver_options):
-    """The :class:`~peelshape.simulate.PeelSetup` of one design (the fields of :class:`PeelJob`).
+def peel_setup(height, width, length, contact_length, n_el_h, solver_options, gradients=False):
+    """The :class:`~peelshape.simulate.PeelSetup` of one design (the fields of :class:`PeelJob`;
+    ``gradients`` says what to compute, not which model, and is not used here).
 
     Raises
     ------
@@ -164,6 +201,11 @@ def _not_detached(u_inf=0.0, P_max=0.0, n_newton=0, status=STATUS_FAILED):
             "n_newton": int(n_newton)}
 
 
+#: Outputs of :func:`peel_design`'s gradient record (``record["gradients"]``), in
+#: :attr:`PeelResult.sensitivities` names, and the record keys they belong to.
+GRADIENT_KEYS = {k: COLUMNS[k] for k in ("Pi_ext", "Pi_int_max", "Pi_c", "u_inf")}
+
+
 def _finite_or(value, sentinel):
     value = float(value)
     return value if math.isfinite(value) else float(sentinel)
@@ -175,7 +217,7 @@ def peel_design(job):
     Parameters
     ----------
     job : PeelJob or tuple
-        ``(height, width, length, contact_length, n_el_h, solver_options)``.
+        ``(height, width, length, contact_length, n_el_h, solver_options[, gradients])``.
 
     Returns
     -------
@@ -185,11 +227,19 @@ def peel_design(job):
         represent the geometry, :class:`~peelshape.errors.GeometryError`) or 3 (a defect:
         any other exception, whose ``"TypeName: message"`` is in the extra key ``defect``),
         the energies ``Pi_ext``, ``Pi_int_max``, ``Pi_c`` (0.0 when not detached),
-        ``u_inf``, ``P_max``, ``n_newton``.
+        ``u_inf``, ``P_max``, ``n_newton``. With ``job.gradients`` a detached design's record
+        also has ``gradients``: :data:`GRADIENT_KEYS` -> ndarray (2n,), the derivatives
+        w.r.t. ``(H_1..H_n, W_1..W_n)``, or None with the reason in ``gradient_error`` when
+        the sensitivities could not be formed (the peel's values stand).
     """
     job = PeelJob(*job)
     try:
-        result = simulate(peel_setup(*job))
+        if job.gradients:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PeelWarning)
+                result = simulate(peel_setup(*job), sensitivities=True)
+        else:
+            result = simulate(peel_setup(*job))
     except GeometryError:  # the model cannot represent the design (e.g. |H'| >= 2)
         return _not_detached()
     except Exception as exc:  # noqa: BLE001 - simulate() reports physical failures as a
@@ -202,10 +252,22 @@ def peel_design(job):
     energies = (result.external_work, result.max_internal_energy, result.contact_energy)
     if result.status != "detached" or not all(math.isfinite(e) and e > 0 for e in energies):
         return _not_detached(result.u_detach, result.max_peel_force, result.n_newton)
-    return {"status": STATUS_DETACHED, "Pi_ext": float(energies[0]),
-            "Pi_int_max": float(energies[1]), "Pi_c": float(energies[2]),
-            "u_inf": float(result.u_detach), "P_max": float(result.max_peel_force),
-            "n_newton": int(result.n_newton)}
+    record = {"status": STATUS_DETACHED, "Pi_ext": float(energies[0]),
+              "Pi_int_max": float(energies[1]), "Pi_c": float(energies[2]),
+              "u_inf": float(result.u_detach), "P_max": float(result.max_peel_force),
+              "n_newton": int(result.n_newton)}
+    if job.gradients:
+        sens = result.sensitivities
+        grads = None if sens is None else {k: np.asarray(sens[v], dtype=float)
+                                           for k, v in GRADIENT_KEYS.items()}
+        if grads is not None and not all(np.all(np.isfinite(g)) for g in grads.values()):
+            grads, why = None, "non-finite sensitivities"
+        else:
+            why = "; ".join(str(w.message) for w in caught) or "no sensitivities"
+        record["gradients"] = grads
+        if grads is None:
+            record["gradient_error"] = why
+    return record
 
 
 # ---------------------------------------------------------------------------------------------
@@ -327,6 +389,9 @@ class PeelProblem(Problem):
     repair : bool
         Move genomes onto the feasible set before evaluating them (for algorithms without a
         repair hook, e.g. pymoo's CMAES); ``out["X_eval"]`` records what was evaluated.
+    constraints : {"abs", "pairs"}
+        Form of the curvature columns of G (module docstring): ``"abs"`` (default, the
+        paper's) or the linear ``"pairs"`` (for gradient methods).
 
     Attributes
     ----------
@@ -379,8 +444,11 @@ class PeelProblem(Problem):
         return space, contact_length, n_el_h
 
     def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
-                 solver_options=None, runner=None, repair=False):
+                 solver_options=None, runner=None, repair=False, constraints="abs"):
         space, contact_length, n_el_h = self.check_mesh(space, contact_length, n_el_h)
+        if constraints not in CONSTRAINT_FORMS:
+            raise ValueError(f"constraints must be one of {CONSTRAINT_FORMS}, got "
+                             f"{constraints!r}")
         solver_options = {} if solver_options is None else solver_options
         if not isinstance(solver_options, dict):
             raise ValueError(f"solver_options must be a dict, got {solver_options!r}")
@@ -403,11 +471,13 @@ class PeelProblem(Problem):
         self.n_el_h = int(n_el_h)
         self.solver_options = dict(solver_options)
         self.repair = repair
+        self.constraints = constraints
         # in the main process, before the problem is sent anywhere (docs/model.md §4); also
         # validates the options through the simulator's own checks
         ref = reference_energies(float(space.length), self.n_el_h, self.solver_options)
         self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
-        super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=space.n_constr + 1,
+        n_geo = space.n_constr if constraints == "abs" else space.n_constr_pairs
+        super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=n_geo + 1,
                          xl=space.xl, xu=space.xu)
         self.runner = runner
 
@@ -445,12 +515,33 @@ class PeelProblem(Problem):
         """``(ref_external_work, ref_max_internal_energy, ref_contact_energy)``."""
         return (self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy)
 
-    def job(self, x):
+    def job(self, x, gradients=False):
         """The :class:`PeelJob` of one genome ``x``, shape (n_var,)."""
         H, W = self.design_space.split(x)
         return PeelJob(tuple(float(v) for v in H), tuple(float(v) for v in W),
                        float(self.design_space.length), self.contact_length, self.n_el_h,
-                       dict(self.solver_options))
+                       dict(self.solver_options), bool(gradients))
+
+    def _geometric(self, X):
+        """The geometric G columns of this problem's form and, as a function, their Jacobian."""
+        space = self.design_space
+        if self.constraints == "pairs":
+            return space.constraint_values_pairs(X), space.constraint_jacobian_pairs
+        return space.constraint_values(X), space.constraint_jacobian
+
+    #: Peels of this problem whose sensitivities could not be formed (``grad_status`` 2).
+    n_gradient_failures = 0
+    gradient_messages = ()
+
+    def _check_gradients(self, x):
+        if self.repair:
+            raise ValueError("dF / dG are not defined through the repair (the problem has "
+                             "repair=True): build it with repair=False for gradients")
+        try:
+            check_sensitivity_setup(peel_setup(*self.job(x)))
+        except ValueError as exc:
+            raise ValueError(f"dF requested, but {exc} (solver_options="
+                             f"{self.solver_options})") from None
 
     # ---- evaluation -----------------------------------------------------------------------
 
@@ -459,12 +550,17 @@ class PeelProblem(Problem):
         space = self.design_space
         X = np.asarray(X, dtype=float)
         m = len(X)
+        want_dF, want_dG = "dF" in out, "dG" in out
         finite = np.all(np.isfinite(X), axis=1)
+        if want_dF and np.any(finite):
+            self._check_gradients(X[np.flatnonzero(finite)[0]])
         X_eval = X.copy()
         if self.repair and np.any(finite):
             X_eval[finite] = repair_designs(space, X[finite]).X
-        G_geo = np.ones((m, space.n_constr))
-        G_geo[finite] = space.constraint_values(X_eval[finite])
+        G_geo = np.ones((m, self.n_ieq_constr - 1))
+        jacobian = None
+        if np.any(finite):
+            G_geo[finite], jacobian = self._geometric(X_eval[finite])
         G_geo[~np.isfinite(G_geo)] = 1.0
         in_box = np.zeros(m, dtype=bool)
         in_box[finite] = space.genome.box_ok(space.genome.to_curves(X_eval[finite]))
@@ -473,10 +569,12 @@ class PeelProblem(Problem):
         status = np.full(m, STATUS_SKIPPED, dtype=int)
         raw = {key: np.zeros(m) for key in ("Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max")}
         n_newton = np.zeros(m, dtype=int)
+        grads = {key: np.zeros((m, self.n_var)) for key in GRADIENT_KEYS}
+        grad_status = np.full(m, GRAD_NONE, dtype=int)
         idx = np.flatnonzero(geo_ok)
         if len(idx):
             runner = self.runner if self.runner is not None else SerialRunner()
-            records = runner.map(peel_design, [self.job(X_eval[i]) for i in idx])
+            records = runner.map(peel_design, [self.job(X_eval[i], want_dF) for i in idx])
             for i, rec in zip(idx, records):
                 status[i] = rec["status"]
                 if rec["status"] == STATUS_DEFECT:
@@ -484,6 +582,14 @@ class PeelProblem(Problem):
                 for key in raw:
                     raw[key][i] = rec[key]
                 n_newton[i] = rec["n_newton"]
+                if want_dF and rec["status"] == STATUS_DETACHED:
+                    if rec["gradients"] is None:
+                        grad_status[i] = GRAD_FAILED
+                        self._count_gradient_failure(rec["gradient_error"])
+                    else:
+                        grad_status[i] = GRAD_EXACT
+                        for key in grads:
+                            grads[key][i] = rec["gradients"][key]
 
         ok = status == STATUS_DETACHED
         norm = {
@@ -502,6 +608,27 @@ class PeelProblem(Problem):
             F[bad] = FAILED_COST
             for values in [raw["Pi_ext"], raw["Pi_int_max"], raw["Pi_c"], *norm.values()]:
                 values[bad] = 0.0
+            grad_status[bad] = GRAD_NONE
+        if want_dF:
+            dF = np.zeros((m, self.n_obj, self.n_var))
+            good = grad_status == GRAD_EXACT
+            if np.any(good):
+                ref = self.reference
+                dF[good] = self._objective_gradients(
+                    norm["ext_norm"][good], norm["int_norm"][good], norm["c_norm"][good],
+                    grads["Pi_ext"][good] / ref[0], grads["Pi_int_max"][good] / ref[1],
+                    grads["Pi_c"][good] / ref[2])
+            bad = good & ~np.all(np.isfinite(dF), axis=(1, 2))
+            dF[bad], grad_status[bad] = 0.0, GRAD_FAILED
+            out["dF"] = dF
+            out["grad_status"] = grad_status
+            for key in GRADIENT_KEYS:
+                out[f"d_{key}"] = grads[key]
+        if want_dG:
+            dG = np.zeros((m, self.n_ieq_constr, self.n_var))
+            if jacobian is not None:
+                dG[finite, :-1] = jacobian(X_eval[finite])
+            out["dG"] = dG
 
         g_peel = np.select([status == STATUS_DETACHED, status == STATUS_FAILED,
                             status == STATUS_DEFECT],
@@ -520,6 +647,16 @@ class PeelProblem(Problem):
     def _objectives(self, ext_norm, int_norm, c_norm):
         """Objectives of detached designs: arrays (k,) -> (k, n_obj)."""
         raise NotImplementedError
+
+    def _objective_gradients(self, ext_norm, int_norm, c_norm, d_ext, d_int, d_c):
+        """Gradients of :meth:`_objectives`: values (k,), their gradients (k, n_var) ->
+        (k, n_obj, n_var)."""
+        raise NotImplementedError
+
+    def _count_gradient_failure(self, message):
+        self.n_gradient_failures += 1
+        if len(self.gradient_messages) < MAX_DEFECT_MESSAGES:
+            self.gradient_messages = self.gradient_messages + (message,)
 
     def _repr_head(self):
         return ""
@@ -576,6 +713,10 @@ class WeightedPeelProblem(PeelProblem):
     def _objectives(self, ext_norm, int_norm, c_norm):
         return weighted_cost(ext_norm, int_norm, c_norm, self.c_p, self.c_c)[:, None]
 
+    def _objective_gradients(self, ext_norm, int_norm, c_norm, d_ext, d_int, d_c):
+        return (-self.c_p / ext_norm[:, None] ** 2 * d_ext + d_int
+                - self.c_c / c_norm[:, None] ** 2 * d_c)[:, None, :]
+
     def _repr_head(self):
         return f"c_p={self.c_p:g}, c_c={self.c_c:g}, "
 
@@ -599,3 +740,6 @@ class ThreeObjectivePeelProblem(PeelProblem):
 
     def _objectives(self, ext_norm, int_norm, c_norm):
         return np.column_stack([-ext_norm, int_norm, -c_norm])
+
+    def _objective_gradients(self, ext_norm, int_norm, c_norm, d_ext, d_int, d_c):
+        return np.stack([-d_ext, d_int, -d_c], axis=1)

@@ -109,6 +109,11 @@ from .driver import _factor, _subst
 PRESCRIBED = fs.PRESCRIBED
 #: A snap releasing less than this times Pi_c is spurious (lands back on its branch).
 SPURIOUS_SNAP = 1e-8
+#: Snaps this close in u (times max(u, 1)) are one (:func:`snap_clusters`).
+SNAP_CLUSTER = 1e-4
+#: A snap releasing at least this times Pi_c must have a fold: if none is located the
+#: sensitivities fail (RuntimeError) rather than drop its location term.
+LOST_FOLD = 1e-3
 #: Step (L0, largest displacement) of the central differences of the tangent along the null
 #: vector: the adhesion varies over r0 = 0.4; truncation ~ step^2, round-off ~ 1e-16 / step.
 FD_STEP = 3e-5
@@ -663,6 +668,39 @@ def fold_state_derivative(ctx, fold, v_d, v_q):
 # the path
 
 
+def snap_clusters(starts, u, snaps):
+    """Group the driver's snaps into physical ones: ``[(first, last, released), ...]``.
+
+    At tight accuracies one physical snap can show as several: after the first fold the driver
+    lands on sheets of the path that end in micro-folds within ~1e-5 in u (an element-scale
+    effect, module docstring), each a snap of its own. Consecutive snaps whose landing and the
+    next one's start lie within :data:`SNAP_CLUSTER` ``* max(u, 1)`` are one event: its fold is
+    the first one's, its landing the last one's, its released energy the sum.
+
+    Parameters
+    ----------
+    starts : list of int
+        Index of the first state after each snap.
+    u : ndarray
+        Lifts of the recorded states.
+    snaps : sequence of (u_s, released)
+
+    Returns
+    -------
+    list of (int, int, float)
+        Indices into ``starts`` / ``snaps`` of each cluster's first and last snap, and the
+        energy released by the cluster.
+    """
+    out = []
+    for j, i in enumerate(starts):
+        if out and u[i - 1] - u[starts[out[-1][1]]] <= SNAP_CLUSTER * max(abs(u[i - 1]), 1.0):
+            first, _, released = out[-1]
+            out[-1] = (first, j, released + snaps[j][1])
+        else:
+            out.append((j, j, snaps[j][1]))
+    return out
+
+
 def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_energy,
                        with_peel_force=True, refine_maxima=True):
     """Gradients of a peel's outputs w.r.t. the nodal design.
@@ -707,33 +745,42 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     g_ext = -ctx.energy_gradient(Q[0], P[0])
     snap_shift = 0.0
     starts = [i for i in range(1, n_rec) if br[i] != br[i - 1]]
-    for j, i in enumerate(starts):
-        u_s, released = rec.snaps[j]
+    E = lambda q: sum(ctx.assemble(q, False)[2:])
+    for first, last, released in snap_clusters(starts, u, rec.snaps):
+        i0, i1 = starts[first], starts[last]
+        u_s = rec.snaps[first][0]
         fold = None
         if released >= SPURIOUS_SNAP * contact_energy:
             try:        # a fold within the bracket [u_before, u_land] (and as far again)?
-                fold = refine_fold(ctx, Q[i - 1], u_s, u_limit=2.0 * u[i] - u[i - 1])
-            except RuntimeError:
+                fold = refine_fold(ctx, Q[i0 - 1], u_s, u_limit=2.0 * u[i1] - u[i0 - 1])
+            except RuntimeError as exc:
+                if released >= LOST_FOLD * contact_energy:
+                    raise RuntimeError(
+                        f"the snap at u = {u_s:.9g} releases {released:.3g} "
+                        f"({released / contact_energy:.2g} Pi_c) but its fold was not "
+                        f"located ({exc})") from None
                 fold = None
         if fold is None:
             # no limit point: the driver's Newton failed on a branch that goes on (coarse
             # steps through a stiff stretch), its relaxation landed back on it
             info["spurious_snaps"] += 1
-            g_ext += ctx.energy_gradient(Q[i - 1], P[i - 1]) - ctx.energy_gradient(Q[i], P[i])
+            g_ext += (ctx.energy_gradient(Q[i0 - 1], P[i0 - 1])
+                      - ctx.energy_gradient(Q[i1], P[i1]))
             continue
-        folds[i - 1] = fold
+        folds[i0 - 1] = fold
         info["folds"].append(fold)
         # the landing branch at the fold's lift (the driver landed at its bracket's end)
-        q_l, R_l, _ = equilibrium_at(ctx, Q[i], fold.u)
+        q_l, R_l, _ = equilibrium_at(ctx, Q[i1], fold.u)
         P_l = float(R_l[PRESCRIBED])
         g_ext += (ctx.energy_gradient(fold.q, fold.P) + (fold.P - P_l) * fold.du
                   - ctx.energy_gradient(q_l, P_l))
-        # the located work: this snap's end and start at the fold instead of the driver's
-        # bookkeeping E_before + P_before (u_land - u_before) - E_land
-        E = lambda q: sum(ctx.assemble(q, False)[2:])
-        snap_shift += (E(fold.q) - E(q_l)) - (
-            rec.internal_energy[i - 1] + rec.adhesion_energy[i - 1]
-            + P[i - 1] * (u[i] - u[i - 1]) - rec.internal_energy[i] - rec.adhesion_energy[i])
+        # the located work from the state before the cluster to the state after it: along
+        # the branch to the fold, the jump, along the landing branch; instead of the driver's
+        # bookkeeping work[i1] - work[i0 - 1]
+        E_b = rec.internal_energy[i0 - 1] + rec.adhesion_energy[i0 - 1]
+        E_a = rec.internal_energy[i1] + rec.adhesion_energy[i1]
+        snap_shift += ((E(fold.q) - E_b) + (E_a - E(q_l))
+                       - (rec.work[i1] - rec.work[i0 - 1]))
     last = n_rec - 1
     gradual = rec.landing is None and u[last] == rec.u_detach and abs(
         rec.adhesion_energy[last]) < detach_fraction * contact_energy

@@ -1,0 +1,116 @@
+"""pymoo-native gradients of the peel problems: dF against finite differences of F, dG exact,
+finite dF and the failed flag for designs that do not detach, loud errors where gradients are
+not defined."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from peelshape.geometry import DesignSpace
+from peelshape.problems.peel import (FAILED_COST, GRAD_EXACT, GRAD_NONE, STATUS_DETACHED,
+                                     STATUS_SKIPPED, ThreeObjectivePeelProblem,
+                                     WeightedPeelProblem)
+
+SPACE = DesignSpace(n_el_opt=10)
+N = SPACE.n_nodes
+H0 = 17 + 3 * np.sin(np.linspace(0, 3, N))
+W0 = 135 + 20 * np.cos(np.linspace(0, 2, N))
+X0 = np.concatenate([H0, W0])
+TIGHT = {"accuracy": 1e-7}
+
+
+def values(problem, X, keys):
+    out = problem.evaluate(np.atleast_2d(X), return_values_of=list(keys),
+                           return_as_dictionary=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def weighted():
+    return WeightedPeelProblem(SPACE, c_p=1.0, c_c=0.5, n_el_h=40, solver_options=TIGHT,
+                               constraints="pairs")
+
+
+@pytest.mark.parametrize("kind", ["weighted", "three"])
+def test_dF_against_central_differences(kind, weighted):
+    """Central differences of F (peels at accuracy 1e-7, h = 1e-3 per unit direction) against
+    dF at the same accuracy, relative to ``sum_i |dF_i v_i|`` (a direction can cancel):
+    observed <= 2e-5; 1e-4 catches a dropped term of the cost or a wrong normalisation."""
+    problem = weighted if kind == "weighted" else ThreeObjectivePeelProblem(
+        SPACE, n_el_h=40, solver_options=TIGHT)
+    out = values(problem, X0, ["F", "dF", "G", "dG"])
+    assert out["dF"].shape == (1, problem.n_obj, problem.n_var)
+    assert out["dG"].shape == (1, problem.n_ieq_constr, problem.n_var)
+    assert out["grad_status"][0] == GRAD_EXACT and out["status"][0] == STATUS_DETACHED
+    rng = np.random.default_rng(3)
+    h = 1e-3
+    for _ in range(2):
+        v = rng.standard_normal(problem.n_var)
+        fp = values(problem, X0 + h * v, ["F"])["F"][0]
+        fm = values(problem, X0 - h * v, ["F"])["F"][0]
+        fd = (fp - fm) / (2 * h)
+        g = out["dF"][0] @ v
+        scale = np.abs(out["dF"][0] * v).sum(axis=1)
+        assert np.all(np.abs(g - fd) <= 1e-4 * scale), (g, fd, scale)
+
+
+@pytest.mark.parametrize("form", ["abs", "pairs"])
+def test_dG_is_the_exact_jacobian_of_the_geometric_columns(form):
+    problem = WeightedPeelProblem(SPACE, n_el_h=40, constraints=form)
+    out = values(problem, X0, ["G", "dG"])
+    rng = np.random.default_rng(0)
+    h = 1e-6
+    for _ in range(3):
+        v = rng.standard_normal(problem.n_var)
+        Gp = values(problem, X0 + h * v, ["G"])["G"][0]
+        Gm = values(problem, X0 - h * v, ["G"])["G"][0]
+        fd = (Gp - Gm) / (2 * h)
+        np.testing.assert_allclose(out["dG"][0] @ v, fd, atol=1e-8)
+    assert np.all(out["dG"][0, -1] == 0.0)          # the peel column
+
+
+def test_the_pair_form_has_the_same_feasible_set_and_CV():
+    a = WeightedPeelProblem(SPACE, n_el_h=40)
+    p = WeightedPeelProblem(SPACE, n_el_h=40, constraints="pairs")
+    assert p.n_ieq_constr == a.n_ieq_constr + 2 * (N - 2)
+    X = np.stack([X0, X0 * 1.2, X0.copy(), X0.copy()])
+    X[2, 4] -= 15.0                                  # H kink: two curvature violations
+    X[3, N + 6] += 200.0                             # W kink, also over the volume
+    Ga = a.evaluate(X, return_values_of=["G"])
+    Gp = p.evaluate(X, return_values_of=["G"])
+    cv = lambda G: np.maximum(G, 0).sum(axis=1)
+    np.testing.assert_allclose(cv(Ga), cv(Gp), rtol=1e-12, atol=1e-15)
+    assert cv(Ga)[0] == 0 and np.all(cv(Ga)[1:] > 0)
+
+
+def test_designs_that_do_not_detach_get_a_finite_zero_gradient_and_the_failed_flag(weighted):
+    skipped = X0 * 1.2                               # over the volume: not peeled
+    bad = np.full_like(X0, np.nan)
+    out = values(weighted, np.stack([X0, skipped, bad]), ["F", "dF", "G", "dG"])
+    assert np.all(np.isfinite(out["dF"])) and np.all(np.isfinite(out["dG"]))
+    assert list(out["grad_status"]) == [GRAD_EXACT, GRAD_NONE, GRAD_NONE]
+    assert out["status"][1] == STATUS_SKIPPED and out["F"][1, 0] == FAILED_COST
+    assert np.all(out["dF"][1:] == 0.0)
+    assert np.all(np.maximum(out["G"][1:], 0).sum(axis=1) > 0)
+
+
+def test_gradients_are_refused_where_they_are_not_defined():
+    rep = WeightedPeelProblem(SPACE, n_el_h=40, repair=True)
+    with pytest.raises(ValueError, match="repair"):
+        values(rep, X0, ["F", "dF"])
+    lever = WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"contact_forces": "lever_arm"})
+    with pytest.raises(ValueError, match="contact_forces"):
+        values(lever, X0, ["F", "dF"])
+    with pytest.raises(ValueError, match="constraints must be one of"):
+        WeightedPeelProblem(SPACE, n_el_h=40, constraints="abs2")
+
+
+def test_a_peel_that_fails_its_budget_gets_a_finite_zero_gradient():
+    """u_max = 60: the reference strip detaches (u_inf 53), X0 does not (u_inf 73)."""
+    problem = WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"u_max": 60.0},
+                                  constraints="pairs")
+    out = values(problem, X0, ["F", "dF", "G", "dG"])
+    assert out["status"][0] == 1 and out["grad_status"][0] == GRAD_NONE
+    assert out["F"][0, 0] == FAILED_COST and np.all(out["dF"] == 0.0)
+    assert out["G"][0, -1] > 0
