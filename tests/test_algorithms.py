@@ -55,6 +55,12 @@ SHORT = {
     "cmaes": ("weighted_repair", dict(pop_size=3, n_gen=2)),
     "nsga2": ("three", dict(pop_size=3, n_offsprings=2, n_gen=2)),
     "nsga3": ("three", dict(n_partitions=1, pop_size=3, n_offsprings=2, n_gen=2)),
+    "mma": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
+    "ccsaq": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
+    "slsqp": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
+    "hybrid": ("weighted", dict(explore_generations=0, n_polish=1, max_evaluations=3, n_gen=2,
+                                explore_options=dict(n_total=4, n_child=2, n_new=0,
+                                                     n_mut=0))),
 }
 
 
@@ -102,9 +108,19 @@ class SurrogateRunner:
         out = []
         for job in jobs:
             H, W = np.asarray(job.height), np.asarray(job.width)
-            out.append({"status": 0, "Pi_ext": float(np.mean(W) + H[-1]),
-                        "Pi_int_max": float(np.mean(H * H)), "Pi_c": float(np.mean(W[-6:])),
-                        "u_inf": 1.0, "P_max": 1.0, "n_newton": 1})
+            rec = {"status": 0, "Pi_ext": float(np.mean(W) + H[-1]),
+                   "Pi_int_max": float(np.mean(H * H)), "Pi_c": float(np.mean(W[-6:])),
+                   "u_inf": 1.0, "P_max": 1.0, "n_newton": 1}
+            if job.gradients:                       # the exact gradients of these
+                n = len(H)
+                z = np.zeros(n)
+                last, tail = z.copy(), z.copy()
+                last[-1], tail[-6:] = 1.0, 1.0 / 6.0
+                rec["gradients"] = {"Pi_ext": np.concatenate([last, np.full(n, 1.0 / n)]),
+                                    "Pi_int_max": np.concatenate([2.0 * H / n, z]),
+                                    "Pi_c": np.concatenate([z, tail]),
+                                    "u_inf": np.zeros(2 * n)}
+            out.append(rec)
         return out
 
 

@@ -69,7 +69,8 @@ def test_there_are_the_study_files():
     names = {p.stem for p in STUDIES}
     assert names >= {"benchmark", "paper_4_2", "paper_4_2_2", "paper_4_3_weights",
                      "paper_4_4_volume", "paper_4_5_contact", "ga_check", "pareto",
-                     "comparison", "default"}
+                     "comparison", "default", "gradient_polish_4_2", "gradient_cold_4_2",
+                     "gradient_mesh", "gradient_paper"}
 
 
 @pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
@@ -223,6 +224,11 @@ RESUME_CONFIGS = {
     "cmaes": ("optimize", "kind: optimize\nalgorithm: {name: cmaes}\ngenerations: 3\n"),
     "nsga2": ("pareto", "kind: pareto\nalgorithms: [{name: nsga2}]\ngenerations: 3\n"
                         "weighted_results: nowhere\n"),
+    # nlopt in its threads: the resumed run replays the journal (checked point by point)
+    "slsqp": ("optimize", "kind: optimize\nalgorithm: {name: slsqp, options: {n_starts: 4}}\n"
+                          "generations: 3\n"),
+    "hybrid": ("optimize", "kind: optimize\nalgorithm: {name: hybrid, options: {n_polish: 2}}"
+                           "\ngenerations: 4\n"),
 }
 
 
@@ -291,10 +297,14 @@ def test_sigkill_mid_generation_then_resume_is_bit_identical(name, tmp_path):
     if kind == "pareto":  # the archive of every non-dominated design survives the kill
         _assert_same_archive(_run_folder(ref, kind, name), folder)
     # the log restarted from the checkpoint: one row per generation, no duplicates
-    gens = [int(row["generation"]) for row in csv.DictReader(
-        line for line in (folder / "log.csv").read_text().splitlines()
-        if not line.startswith("#"))]
-    assert gens == list(range(4))
+    def generations(f):
+        return [int(row["generation"]) for row in csv.DictReader(
+            line for line in (f / "log.csv").read_text().splitlines()
+            if not line.startswith("#"))]
+    gens = generations(folder)
+    # 4 (three generations after the initial one), or fewer where the method ended by itself
+    assert gens == list(range(len(gens))) == generations(_run_folder(ref, kind, name))
+    assert 3 <= len(gens) <= 4
     # a finished run is not recomputed
     mtime = (folder / "summary.json").stat().st_mtime_ns
     r = cli("run", cfg_path, "--quick", "--out", out, "--no-plots")

@@ -16,6 +16,14 @@ cmaes       :class:`~peelshape.algorithms.cmaes.CMAES` (``cma`` by ask / tell, r
             evaluated is ``out["X_eval"]``, and that is what the strategy is told)
 nsga2       pymoo NSGA2 with the paper's operators (A.1, A.2, A.3)
 nsga3       pymoo NSGA3, Das-Dennis reference directions, the paper's operators
+mma         :class:`~peelshape.algorithms.gradient.GradientDescent`, nlopt LD_MMA with exact
+            gradients (dF): volume and curvature (linear pairs) as constraints, box as bounds,
+            variables scaled; one local run per start (``starts``: design files, uniform or
+            benchmark strips; else ``n_starts`` A.1 designs), each start repaired first
+ccsaq       the same with nlopt LD_CCSAQ (conservative quadratic approximations)
+slsqp       the same with nlopt LD_SLSQP
+hybrid      :class:`~peelshape.algorithms.gradient.Hybrid`: ``explore`` (paper_ga, ga, de,
+            pso) for ``explore_generations``, then ``method`` from its ``n_polish`` best
 =========== ====================================================================================
 
 Why NSGA-II/III use the paper's crossover and mutation rather than SBX + PM with a repair:
@@ -53,6 +61,7 @@ from pymoo.termination.max_gen import MaximumGenerationTermination
 from pymoo.util.ref_dirs import get_reference_directions
 
 from peelshape.algorithms.cmaes import CMAES, require_repair
+from peelshape.algorithms.gradient import METHODS, GradientDescent, Hybrid, resolve_starts
 from peelshape.algorithms.paper_ga import PaperGA
 from peelshape.operators import (
     DEFAULT_FILTER_HALF_WIDTH,
@@ -158,6 +167,25 @@ def _nsga3(problem, o):
                  **_paper_operators(o))
 
 
+def _gradient(method):
+    def build(problem, o):
+        starts = resolve_starts(o["starts"], getattr(problem, "design_space", None))
+        return GradientDescent(method=method, starts=starts, n_starts=o["n_starts"],
+                               max_evaluations=o["max_evaluations"], xtol_rel=o["xtol_rel"],
+                               ftol_rel=o["ftol_rel"], failed_value=o["failed_value"])
+    return build
+
+
+def _hybrid(problem, o):
+    return Hybrid(explore=o["explore"], explore_generations=o["explore_generations"],
+                  explore_options=o["explore_options"], method=o["method"],
+                  n_polish=o["n_polish"], max_evaluations=o["max_evaluations"],
+                  xtol_rel=o["xtol_rel"], ftol_rel=o["ftol_rel"],
+                  failed_value=o["failed_value"])
+
+
+_GRADIENT = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "failed_value": 1e3}
+
 _SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
 _PAPER_VARIATION = {"mu_abs": 0.05, "mu_rel": 0.25, "mu": 0.01}
 
@@ -194,11 +222,17 @@ ALGORITHMS = {
                        "eliminate_duplicates": True, **_SAMPLING}, "any"),
     "nsga3": AlgorithmEntry(_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
                        **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
+    **{name: AlgorithmEntry(_gradient(name), {"starts": None, "n_starts": 1, **_GRADIENT},
+                            "single") for name in METHODS},
+    "hybrid": AlgorithmEntry(_hybrid, {"explore": "paper_ga", "explore_generations": 100,
+                                       "explore_options": {}, "method": "mma", "n_polish": 3,
+                                       **_GRADIENT}, "single"),
 }
 
 #: Size options of the pymoo algorithms -> least allowed value (PaperGA checks its own).
 SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
-                "restarts": 0}
+                "restarts": 0, "n_starts": 1, "n_polish": 1, "max_evaluations": 1,
+                "explore_generations": 0}
 
 
 def check_sizes(name, defaults, options):

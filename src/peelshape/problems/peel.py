@@ -477,8 +477,9 @@ class PeelProblem(Problem):
         ref = reference_energies(float(space.length), self.n_el_h, self.solver_options)
         self.ref_external_work, self.ref_max_internal_energy, self.ref_contact_energy = ref
         n_geo = space.n_constr if constraints == "abs" else space.n_constr_pairs
+        # requires_kwargs: pymoo passes evaluate()'s keywords (peel_infeasible) through
         super().__init__(n_var=space.n_var, n_obj=n_obj, n_ieq_constr=n_geo + 1,
-                         xl=space.xl, xu=space.xu)
+                         xl=space.xl, xu=space.xu, requires_kwargs=True)
         self.runner = runner
 
     # ---- runner and pickling --------------------------------------------------------------
@@ -545,8 +546,11 @@ class PeelProblem(Problem):
 
     # ---- evaluation -----------------------------------------------------------------------
 
-    def _evaluate(self, X, out, *args, **kwargs):
+    def _evaluate(self, X, out, *args, peel_infeasible=False, **kwargs):
         # X: (m, n_var) -> F (m, n_obj), G (m, n_constr + 1), extra keys (m,), X_eval (m, n_var)
+        # peel_infeasible (evaluate(..., peel_infeasible=True)): peel designs in the box whose
+        # volume or curvature is violated too (G shows the violation); for gradient methods'
+        # trial points
         space = self.design_space
         X = np.asarray(X, dtype=float)
         m = len(X)
@@ -565,13 +569,14 @@ class PeelProblem(Problem):
         in_box = np.zeros(m, dtype=bool)
         in_box[finite] = space.genome.box_ok(space.genome.to_curves(X_eval[finite]))
         geo_ok = in_box & np.all(G_geo <= 0.0, axis=1)
+        to_peel = (in_box & finite) if peel_infeasible else geo_ok
 
         status = np.full(m, STATUS_SKIPPED, dtype=int)
         raw = {key: np.zeros(m) for key in ("Pi_ext", "Pi_int_max", "Pi_c", "u_inf", "P_max")}
         n_newton = np.zeros(m, dtype=int)
         grads = {key: np.zeros((m, self.n_var)) for key in GRADIENT_KEYS}
         grad_status = np.full(m, GRAD_NONE, dtype=int)
-        idx = np.flatnonzero(geo_ok)
+        idx = np.flatnonzero(to_peel)
         if len(idx):
             runner = self.runner if self.runner is not None else SerialRunner()
             records = runner.map(peel_design, [self.job(X_eval[i], want_dF) for i in idx])

@@ -117,6 +117,11 @@ LOST_FOLD = 1e-3
 #: Step (L0, largest displacement) of the central differences of the tangent along the null
 #: vector: the adhesion varies over r0 = 0.4; truncation ~ step^2, round-off ~ 1e-16 / step.
 FD_STEP = 3e-5
+#: Fold refinement: when du/da grows past this times its initial value the branch has turned
+#: away from the bordering direction; the continuation restarts along the current tangent,
+#: at most MAX_REORIENT times.
+REORIENT = 4.0
+MAX_REORIENT = 8
 #: Longest first step (L0) along the branch's tangent when refining a fold.
 MAX_FOLD_STEP = 0.5
 #: Sampled local maxima within this fraction of the largest are located before one is chosen.
@@ -518,91 +523,106 @@ def refine_fold(ctx, q0, u_guess, max_secant=30, max_newton=25, u_limit=np.inf):
     """
     n = q0.shape[0]
     e_y = _unit(n)
-    R, T, _, _ = ctx.assemble(q0)
-    x2 = T.solve(T.column())
-    l = -x2 / np.linalg.norm(x2)
-    s0 = 1.0 / np.linalg.norm(x2)           # du/da at a = 0
-    u0 = q0[PRESCRIBED] - ctx.y_ref
     n_it = 0
+    h_next = None
+    for _ in range(MAX_REORIENT + 1):
+        reorient = False
+        R, T, _, _ = ctx.assemble(q0)
+        x2 = T.solve(T.column())
+        l = -x2 / np.linalg.norm(x2)
+        s0 = 1.0 / np.linalg.norm(x2)           # du/da at a = 0
+        u0 = q0[PRESCRIBED] - ctx.y_ref
 
-    def tangent(T):
-        x, y = _bordered_solve(T, T.column(), l, np.zeros(n), 1.0)
-        return x + y * e_y, y
+        def tangent(T):
+            x, y = _bordered_solve(T, T.column(), l, np.zeros(n), 1.0)
+            return x + y * e_y, y
 
-    def solve_at(a, q):
-        nonlocal n_it
-        prev = first = np.inf
-        for _ in range(max_newton):
-            R, T, _, _ = ctx.assemble(q)
-            c = l @ (q - q0) - a
-            res = ctx.residual_norm(R)
-            # to round-off: far below the peel's tolerance, or stagnating below it
-            if (res < 1e-3 * ctx.tol or (res < ctx.tol and res > 0.1 * prev)) \
-                    and abs(c) < 1e-12 * max(1.0, abs(a)):
+        def solve_at(a, q):
+            nonlocal n_it
+            prev = first = np.inf
+            for _ in range(max_newton):
+                R, T, _, _ = ctx.assemble(q)
+                c = l @ (q - q0) - a
+                res = ctx.residual_norm(R)
+                # to round-off: far below the peel's tolerance, or stagnating below it
+                if (res < 1e-3 * ctx.tol or (res < ctx.tol and res > 0.1 * prev)) \
+                        and abs(c) < 1e-12 * max(1.0, abs(a)):
+                    return q, T, R
+                if not np.isfinite(res) or res > 1e3 * min(prev, first):
+                    break                   # diverging
+                prev = res
+                first = min(first, res)
+                dq, dy = _bordered_solve(T, T.column(), l, -R, -c)
+                q = q + dq + dy * e_y
+                n_it += 1
+            if res < ctx.tol:
                 return q, T, R
-            if not np.isfinite(res) or res > 1e3 * min(prev, first):
-                break                   # diverging
-            prev = res
-            first = min(first, res)
-            dq, dy = _bordered_solve(T, T.column(), l, -R, -c)
-            q = q + dq + dy * e_y
-            n_it += 1
-        if res < ctx.tol:
-            return q, T, R
-        raise RuntimeError(f"fold refinement: Newton did not converge at a = {a:.3g} "
-                           f"(residual {res:.3g})")
+            raise RuntimeError(f"fold refinement: Newton did not converge at a = {a:.3g} "
+                               f"(residual {res:.3g})")
 
-    # continuation in a with a controlled step until du/da changes sign (a trial whose Newton
-    # fails, or lands far from its predictor - on another sheet of the path - is shortened),
-    # then a safeguarded secant (Illinois) inside the bracket
-    a_lo, g_lo, q_lo, t_lo = 0.0, s0, q0, tangent(T)[0]
-    a_hi = g_hi = None
-    h = min(2.0 * max(u_guess - u0, 1e-9 * max(u0, 1.0)) / s0, MAX_FOLD_STEP)
-    u_aa = -s0 / max(h, 1e-300)
-    side = 0
-    for _ in range(max_secant + 100):
-        if a_hi is None:
-            a = a_lo + h
-        else:                                   # regula falsi, Illinois-weighted
-            a = (a_lo * g_hi - a_hi * g_lo) / (g_hi - g_lo)
-        q_pred = q_lo + (a - a_lo) * t_lo
-        try:
-            q, T, R = solve_at(a, q_pred)
-            ok = np.max(np.abs(q - q_pred)) <= 0.25 * abs(a - a_lo) + 1e-9
-        except (RuntimeError, FloatingPointError):
-            ok = False
-        if not ok:
-            if a_hi is not None:
-                raise RuntimeError("fold refinement: lost the branch inside the bracket")
-            h *= 0.25
-            if h < 1e-9 * max(abs(a_lo), 1.0):
-                raise RuntimeError(
-                    f"the branch ends at u = {q_lo[PRESCRIBED] - ctx.y_ref:.9g} without a limit "
-                    f"point (du/da = {g_lo:.3g} there, no equilibrium beyond): its location "
-                    f"has no derivative")
-            continue
-        if q[PRESCRIBED] - ctx.y_ref > u_limit:
-            raise RuntimeError(f"no limit point of the branch below u = {u_limit:.9g}")
-        t, g = tangent(T)
-        if abs(a - a_lo) > 1e-6 * abs(a):
-            u_aa = (g - g_lo) / (a - a_lo)
-        # du/da is dimensionless; its round-off is ~1e-13
-        if abs(g) < 1e-10 or (a_hi is not None and abs(a_hi - a_lo) < 1e-9 * abs(a)):
-            break
-        if g > 0.0:
-            if a_hi is not None and side == 1:
-                g_hi *= 0.5
-            a_lo, g_lo, q_lo, t_lo = a, g, q, t
-            side = 1
-            if a_hi is None:                # grow, but not far past the extrapolated zero
-                h = min(2.0 * h, max(1.5 * (-g / u_aa), 0.25 * h)) if u_aa < 0.0 else 2.0 * h
+        # continuation in a with a controlled step until du/da changes sign (a trial whose Newton
+        # fails, or lands far from its predictor - on another sheet of the path - is shortened),
+        # then a safeguarded secant (Illinois) inside the bracket
+        a_lo, g_lo, q_lo, t_lo = 0.0, s0, q0, tangent(T)[0]
+        a_hi = g_hi = None
+        h = h_next if h_next is not None else min(
+            2.0 * max(u_guess - u0, 1e-9 * max(u0, 1.0)) / s0, MAX_FOLD_STEP)
+        u_aa = -s0 / max(h, 1e-300)
+        side = 0
+        for _ in range(max_secant + 100):
+            if a_hi is None:
+                a = a_lo + h
+            else:                                   # regula falsi, Illinois-weighted
+                a = (a_lo * g_hi - a_hi * g_lo) / (g_hi - g_lo)
+            q_pred = q_lo + (a - a_lo) * t_lo
+            try:
+                q, T, R = solve_at(a, q_pred)
+                ok = np.max(np.abs(q - q_pred)) <= 0.25 * abs(a - a_lo) + 1e-9
+            except (RuntimeError, FloatingPointError):
+                ok = False
+            if not ok:
+                if a_hi is not None:
+                    raise RuntimeError("fold refinement: lost the branch inside the bracket")
+                h *= 0.25
+                if h < 1e-9 * max(abs(a_lo), 1.0):
+                    raise RuntimeError(
+                        f"the branch ends at u = {q_lo[PRESCRIBED] - ctx.y_ref:.9g} without a limit "
+                        f"point (du/da = {g_lo:.3g} there, no equilibrium beyond): its location "
+                        f"has no derivative")
+                continue
+            if q[PRESCRIBED] - ctx.y_ref > u_limit:
+                raise RuntimeError(f"no limit point of the branch below u = {u_limit:.9g}")
+            t, g = tangent(T)
+            if abs(a - a_lo) > 1e-6 * abs(a):
+                u_aa = (g - g_lo) / (a - a_lo)
+            if a_hi is None and g > REORIENT * s0:
+                # du/da grows: the branch turns away from l (a = l^T (q - q0) stops being a
+                # parameter of it, e.g. before a partial snap of a coarse mesh); continue
+                # from this state along its own tangent
+                q0, h_next = q, abs(a - a_lo)
+                reorient = True
+                break
+            # du/da is dimensionless; its round-off is ~1e-13
+            if abs(g) < 1e-10 or (a_hi is not None and abs(a_hi - a_lo) < 1e-9 * abs(a)):
+                break
+            if g > 0.0:
+                if a_hi is not None and side == 1:
+                    g_hi *= 0.5
+                a_lo, g_lo, q_lo, t_lo = a, g, q, t
+                side = 1
+                if a_hi is None:                # grow, but not far past the extrapolated zero
+                    h = min(2.0 * h, max(1.5 * (-g / u_aa), 0.25 * h)) if u_aa < 0.0 else 2.0 * h
+            else:
+                if a_hi is not None and side == -1:
+                    g_lo *= 0.5
+                a_hi, g_hi = a, g
+                side = -1
         else:
-            if a_hi is not None and side == -1:
-                g_lo *= 0.5
-            a_hi, g_hi = a, g
-            side = -1
+            raise RuntimeError("fold refinement: the secant iteration did not converge")
+        if not reorient:
+            break
     else:
-        raise RuntimeError("fold refinement: the secant iteration did not converge")
+        raise RuntimeError(f"fold refinement: the branch turned away {MAX_REORIENT} times")
     phi = t.copy()
     phi[PRESCRIBED] = 0.0
     coupling = float(phi @ T.column())

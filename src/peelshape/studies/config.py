@@ -259,6 +259,15 @@ def _accepts(prefix_key, kind):
     return any(f.path.startswith(prefix_key + ".") and kind in f.kinds for f in FIELDS)
 
 
+def _plain(value):
+    """``value`` with the loader's line-numbered mappings made plain dicts (to dump it)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _lines_of(data):
     return getattr(data, "lines", {}) or {}
 
@@ -427,7 +436,7 @@ def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
         elif isinstance(d, str):
             if not isinstance(value, str):
                 ctx.fail(p, f"expected a string, got {_type_name(value)}", value, ln)
-        out[key] = value
+        out[key] = _plain(value)
     try:
         make_algorithm(name, _StubProblem(n_obj, n_var), dict(out))
     except (ValueError, TypeError) as exc:
@@ -574,12 +583,22 @@ def _apply_quick(cfg, quick_overrides):
                 over["solver"]["du_max"] = max(over["solver"]["du_max"], 0.5)
     if kind in ("optimize", "family"):
         alg = cfg["algorithm"]
-        alg["options"] = {**alg["options"], **schema.QUICK_POPULATIONS.get(alg["name"], {})}
+        alg["options"] = quick_options(alg["name"], alg["options"])
     if kind in ("pareto", "comparison"):
         for a in cfg["algorithms"]:
-            a["options"] = {**a.get("options", {}),
-                            **schema.QUICK_POPULATIONS.get(a["name"], {})}
+            a["options"] = quick_options(a["name"], a.get("options", {}))
     return _merge(cfg, quick_overrides)
+
+
+def quick_options(name, options):
+    """``options`` of algorithm ``name`` with its ``--quick`` populations
+    (:data:`schema.QUICK_POPULATIONS`; a hybrid's exploring algorithm gets its own)."""
+    out = {**options, **schema.QUICK_POPULATIONS.get(name, {})}
+    if name == "hybrid":
+        explore = options.get("explore", "paper_ga")
+        out["explore_options"] = {**options.get("explore_options", {}),
+                                  **schema.QUICK_POPULATIONS.get(explore, {})}
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -715,6 +734,11 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
             names.append(m["name"])
             merged = _merge(cfg["problem"], over)
             _check_problem(merged, f"members[{i}].problem", ctx, "optimize")
+            m["algorithm_options"] = m.get("algorithm_options") or {}
+            if m["algorithm_options"]:
+                m["algorithm_options"] = _check_algorithm(
+                    cfg["algorithm"]["name"], m["algorithm_options"],
+                    f"members[{i}].algorithm_options", ctx, 1, n_var_of(merged))
         if len(set(names)) != len(names):
             ctx.fail("members", "member names must be distinct (give members[].name)", names)
     return cfg
@@ -750,6 +774,8 @@ def member_configs(cfg):
         c["kind"] = "optimize"
         c["name"] = f"{cfg['name']}.{m['name']}"
         c["problem"] = _merge(cfg["problem"], m["problem"])
+        if m.get("algorithm_options"):
+            c["algorithm"]["options"] = {**c["algorithm"]["options"], **m["algorithm_options"]}
         out.append((m["name"], c))
     return out
 

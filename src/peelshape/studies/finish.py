@@ -196,6 +196,7 @@ def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     _write_best_design(out, problem.design_space, X)
     res, psi, arrays, snaps = _repeel(spec, problem, best, c_p, c_c)
     summary = _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra)
+    summary.update(_cost_in_peels(algorithm, problem, X))
     if spec.output.get("refine_check"):
         summary["refined"] = _refined_repeel(spec, problem, X, psi, c_p, c_c)
         _refined_check(spec, summary, progress)
@@ -314,6 +315,47 @@ def _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra
         **extra,
         "units": UNITS,
     }
+
+
+#: Repeats of the timing of a peel against a peel with gradients (:func:`_cost_in_peels`).
+GRADIENT_TIMING_REPEATS = 7
+
+
+def _gradient_cost_ratio(problem, X, repeats=GRADIENT_TIMING_REPEATS):
+    """Time of value + gradient over the time of a peel alone, medians of ``repeats`` serial
+    runs on design ``X`` in this process (one thread)."""
+    import statistics
+
+    from ..evaluation import limit_threads
+    from ..problems.peel import peel_design
+
+    times = {False: [], True: []}
+    with limit_threads():
+        for _ in range(repeats):
+            for grad in (False, True):
+                t = time.perf_counter()
+                peel_design(problem.job(X, grad))
+                times[grad].append(time.perf_counter() - t)
+    return statistics.median(times[True]) / statistics.median(times[False])
+
+
+def _cost_in_peels(algorithm, problem, X):
+    """``peel_equivalents`` (evaluations, each at most one peel, plus the gradient evaluations
+    counted by their measured cost in peels) and, for gradient methods, ``gradient``: the
+    count, the measured cost ratio and the per-start report (KKT check)."""
+    n_eval = int(algorithm.evaluator.n_eval)
+    n_grad = int(getattr(algorithm, "n_gradient_evaluations", 0))
+    report = getattr(algorithm, "kkt_report", None)
+    if not n_grad:
+        return {"peel_equivalents": float(n_eval), "gradient": None}
+    ratio = _gradient_cost_ratio(problem, X)
+    return {"peel_equivalents": round((n_eval - n_grad) + ratio * n_grad, 1),
+            "gradient": {"evaluations": n_grad, "cost_ratio": round(ratio, 3),
+                         "failures": int(getattr(problem, "n_gradient_failures", 0)),
+                         "failure_messages": list(getattr(problem, "gradient_messages", ())),
+                         "cost_ratio_measured_on": "the best design, median of "
+                                                   f"{GRADIENT_TIMING_REPEATS} serial runs",
+                         "starts": report() if report is not None else []}}
 
 
 def _refined_repeel(spec, problem, X, psi, c_p, c_c):

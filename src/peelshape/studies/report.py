@@ -260,6 +260,9 @@ def run_report(summary):
               f"{fmt(summary.get('Pi_int_max'), 3)}, Pi_c = {fmt(summary.get('Pi_c'), 3)} E·L0³",
               f"- re-peel of the best design: Psi = {fmt(summary['repeel']['psi'], 6)} "
               f"(relative difference to the run's value {summary['repeel']['rel_diff']:.1e})"]
+    if summary.get("peel_equivalents") is not None:
+        lines.append(f"- cost: {summary['n_evaluations']} evaluations, "
+                     f"{fmt(summary['peel_equivalents'], 1)} peel-equivalents")
     ref = summary.get("refined")
     if ref:
         check = summary.get("refined_check") or {"limit": 0.005, "passed": None}
@@ -276,6 +279,7 @@ def run_report(summary):
         lines.append(f"- this run: {summary.get('shape_description', '-')}")
     elif summary.get("shape_description"):
         lines.append(f"- shape: {summary['shape_description']}")
+    lines += _gradient_lines(summary.get("gradient"))
     files = ("`summary.json`, `best_design.csv` (S,H,W in L0), `best_peel.npz`, `log.csv`, "
              "`population.npz`, `config.yaml`, plots `*.png`")
     if multi:
@@ -283,6 +287,31 @@ def run_report(summary):
                   "`archive_front.csv` / `archive_designs.npz` (the archive)")
     lines += ["", f"Files: {files}.", ""]
     return "\n".join(lines)
+
+
+def _gradient_lines(grad):
+    """The per-start table of a gradient run with its KKT check (docs/model.md §7)."""
+    if not grad:
+        return []
+    lines = ["", "## Gradient runs", "",
+             f"{grad['evaluations']} value-and-gradient evaluations, each {grad['cost_ratio']:.2f}"
+             f" peels ({grad['cost_ratio_measured_on']}). KKT check at each start's best "
+             "design: |grad Psi| in the scaled variables, the residual of grad Psi + sum "
+             "lambda_i grad g_i = 0 over the active constraints (lambda >= 0, non-negative "
+             "least squares), the active volume / curvature / bound constraints.", "",
+             "| start | initial Psi | best Psi | evaluations (failed) | nlopt | ‖grad‖ | "
+             "residual / ‖grad‖ | active V, H'', W'', lower, upper |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in grad["starts"]:
+        k = r.get("kkt") or {}
+        a = k.get("active", {})
+        act = ", ".join(str(a.get(n, "-")) for n in ("volume", "curvature_H", "curvature_W",
+                                                     "lower_bounds", "upper_bounds"))
+        lines.append(f"| {r['start']} | {fmt(r['initial_cost'])} | {fmt(r['best_cost'])} | "
+                     f"{r['evaluations']} ({r['failed_evaluations']}) | {r['outcome'] or '-'} "
+                     f"| {fmt(k.get('grad_norm'), 3)} | {fmt(k.get('relative_residual'), 3)} "
+                     f"| {act} |")
+    return lines
 
 
 def family_report(study, members):

@@ -46,7 +46,7 @@ PEEL = frozenset({"optimize", "family", "pareto", "comparison"})
 SINGLE = frozenset({"optimize", "family"})
 
 #: Algorithm names per kind.
-SINGLE_ALGORITHMS = ("paper_ga", "ga", "de", "pso", "cmaes")
+SINGLE_ALGORITHMS = ("paper_ga", "ga", "de", "pso", "cmaes", "mma", "ccsaq", "slsqp", "hybrid")
 CHECK_ALGORITHMS = ("paper_ga", "ga", "de", "pso")
 PARETO_ALGORITHMS = ("nsga2", "nsga3")
 COMPARISON_ALGORITHMS = SINGLE_ALGORITHMS
@@ -259,6 +259,9 @@ FIELDS = [
        kinds=frozenset({"family"}), nullable=True, allowed=_NAME_RULE + ", distinct"),
     _f("members[].problem", "mapping", {}, "overrides of the base problem",
        kinds=frozenset({"family"}), allowed="any problem.* key"),
+    _f("members[].algorithm_options", "mapping", {},
+       "overrides of the base algorithm options (e.g. a gradient method's starts)",
+       kinds=frozenset({"family"}), allowed="as algorithm.options"),
     _f("output.compare_benchmark", "list[str]", None,
        "also peel this benchmark shape [H family, W family] (docs/model.md §3)", kinds=SINGLE,
        nullable=True, choices=BENCHMARK_FAMILIES, allowed="two entries"),
@@ -299,6 +302,9 @@ QUICK_POPULATIONS = {
     "cmaes": {"pop_size": 6, "n_x0": 1},
     "nsga2": {"pop_size": 8, "n_offsprings": None},
     "nsga3": {"n_partitions": 3, "pop_size": None, "n_offsprings": None},
+    **{name: {"max_evaluations": 3} for name in ("mma", "ccsaq", "slsqp")},
+    # and the exploring algorithm's own quick options (studies.config.quick_options)
+    "hybrid": {"explore_generations": 1, "max_evaluations": 2},
 }
 
 

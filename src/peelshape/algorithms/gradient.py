@@ -1,0 +1,681 @@
+"""Gradient-based shape optimisation: nlopt's MMA / CCSAQ / SLSQP as a resumable pymoo Algorithm.
+
+:class:`GradientDescent` runs one local optimisation per start, each with the exact gradients of
+the peel problems (``dF``, docs/model.md §7) and the exact geometric constraints:
+
+- variables scaled to the unit box, ``z = (x - xl) / (xu - xl)`` (box bounds ``0 <= z <= 1``);
+- volume and curvature as nlopt inequality constraints, the curvature as the linear pairs
+  ``+-d_i <= b`` (:meth:`~peelshape.geometry.DesignSpace.constraint_values_pairs`; ``|d_i|`` is
+  not differentiable at 0), with their exact Jacobian;
+- trial points are peeled even where they overshoot volume or curvature a little (the
+  problem's ``peel_infeasible``; only designs that keep the geometry count as results);
+- a design that does not detach (or whose sensitivities cannot be formed, ``grad_status`` 2)
+  is told ``failed_value`` with a zero gradient: MMA and CCSAQ are conservative (a trial point
+  above the approximation makes them shrink the step and try again: backtracking), SLSQP's
+  line search backtracks on it.
+
+nlopt's ``optimize`` is a blocking call; here each start's nlopt runs in a thread of its own and
+asks for one point at a time: every generation of the algorithm evaluates the pending point of
+every running start together (the runner peels them in parallel) and answers each start.
+Every answer is journalled with the start. The journal is the state that pickles: a resumed run
+(checkpoint, SIGKILL) restarts nlopt from its initial point and replays the journal (nlopt is
+deterministic, so it asks for the journalled points again, bit for bit: checked, a divergence
+raises) until it asks for a new point, so the run ends exactly as an uninterrupted one.
+
+At the end, :meth:`GradientDescent.kkt_report` checks first-order optimality of each start's
+best design: the active constraints (volume, curvature pairs and box bounds within
+``active_tol``), their multipliers ``lambda >= 0`` from non-negative least squares on
+``grad f + sum lambda_i grad g_i = 0`` (in the scaled variables), and the residual norm (the
+projected gradient) against ``|grad f|``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import queue
+import threading
+import time
+
+import numpy as np
+from pymoo.core.algorithm import Algorithm
+from pymoo.core.evaluator import Evaluator
+from pymoo.core.termination import NoTermination
+from pymoo.core.population import Population
+from pymoo.util.display.single import SingleObjectiveOutput
+from pymoo.util.optimum import filter_optimum
+
+__all__ = ["METHODS", "GradientDescent", "Hybrid", "kkt_check", "resolve_starts"]
+
+#: Method name -> nlopt algorithm.
+METHODS = {"mma": "LD_MMA", "ccsaq": "LD_CCSAQ", "slsqp": "LD_SLSQP"}
+
+#: nlopt result codes -> text.
+_RESULTS = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
+            5: "maxeval reached", 6: "maxtime reached", -1: "failure",
+            -2: "invalid arguments", -3: "out of memory", -4: "roundoff limited",
+            -5: "forced stop"}
+
+
+def _nlopt():
+    try:
+        import nlopt
+    except ImportError as exc:          # a dependency: this is an installation defect
+        raise ImportError("the gradient methods need nlopt (pip install nlopt)") from exc
+    return nlopt
+
+
+class _TrialEvaluator(Evaluator):
+    """Evaluates with ``peel_infeasible=True``: a trial point slightly outside the volume or
+    curvature bound is peeled (its G shows the violation), so the method sees its true cost and
+    gradient (SLSQP's full steps overshoot the bilinear volume by up to ~1e-2)."""
+
+    def _eval(self, problem, pop, evaluate_values_of, **kwargs):
+        super()._eval(problem, pop, evaluate_values_of, peel_infeasible=True, **kwargs)
+
+
+class _Start:
+    """One local optimisation: its nlopt thread, its journal of answers, its outcome."""
+
+    def __init__(self, index, x0, z0):
+        self.index = index
+        self.x0 = np.array(x0, dtype=float)
+        self.z0 = np.array(z0, dtype=float)
+        self.journal = []          # (z, f, g) in the order nlopt asked
+        self.pending = None        # the point asked for and not answered yet
+        self.done = False
+        self.outcome = None        # {"code", "result", "message"}
+        self.best = None           # (f, z, journal index) of the best good answer
+        self.n_failed = 0
+        self._thread = self._ask = self._tell = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_thread"] = state["_ask"] = state["_tell"] = None
+        return state
+
+    # ---- the nlopt side (in the thread) --------------------------------------------------
+
+    def _run(self, cfg):
+        nlopt = _nlopt()
+        n = len(self.z0)
+        opt = nlopt.opt(getattr(nlopt, METHODS[cfg["method"]]), n)
+        opt.set_lower_bounds(np.zeros(n))
+        opt.set_upper_bounds(np.ones(n))
+        replayed = [0]
+
+        def objective(z, grad):
+            k = replayed[0]
+            if k < len(self.journal):
+                zj, f, g = self.journal[k]
+                if not np.array_equal(zj, z):
+                    raise RuntimeError(f"start {self.index}: the replay diverged at answer {k} "
+                                       "(nlopt asked for another point than the journalled one)")
+            else:
+                self._ask.put(("eval", np.array(z, dtype=float)))
+                reply = self._tell.get()
+                if reply is None:
+                    raise nlopt.ForcedStop("stopped")
+                f, g = reply
+            replayed[0] = k + 1
+            if grad.size:
+                grad[:] = g
+            return float(f)
+
+        opt.set_min_objective(objective)
+        cons = cfg["constraints"]
+        if cons is not None:
+            opt.add_inequality_mconstraint(cons, np.zeros(cfg["n_constr"]))
+        opt.set_maxeval(int(cfg["max_evaluations"]))
+        opt.set_xtol_rel(float(cfg["xtol_rel"]))
+        opt.set_ftol_rel(float(cfg["ftol_rel"]))
+        code, message = None, ""
+        try:
+            opt.optimize(self.z0.copy())
+            code = int(opt.last_optimize_result())
+        except nlopt.ForcedStop:
+            code = -5
+        except nlopt.RoundoffLimited:
+            code = -4
+        except Exception as exc:  # noqa: BLE001 - handed to the main thread, raised there
+            code, message = "error", f"{type(exc).__name__}: {exc}"
+        self._ask.put(("done", code, message))
+
+    # ---- the algorithm side ---------------------------------------------------------------
+
+    def request(self, cfg):
+        """The next point nlopt asks for (scaled), or None when this start has ended."""
+        if self.done:
+            return None
+        resumed = self._thread is None and self.pending is not None
+        if self._thread is None:
+            self._ask, self._tell = queue.Queue(maxsize=1), queue.Queue(maxsize=1)
+            self._thread = threading.Thread(target=self._run, args=(cfg,), daemon=True,
+                                            name=f"peelshape-nlopt-{self.index}")
+            self._thread.start()
+        item = self._ask.get()
+        if item[0] == "done":
+            _, code, message = item
+            self._thread.join()
+            self._thread = None
+            self.done, self.pending = True, None
+            if code == "error":
+                raise RuntimeError(f"nlopt, start {self.index}: {message}")
+            self.outcome = {"code": code, "result": _RESULTS.get(code, str(code))}
+            return None
+        z = item[1]
+        if resumed and not np.array_equal(z, self.pending):
+            raise RuntimeError(f"start {self.index}: the resumed run asks for another point "
+                               "than the checkpoint's pending one")
+        self.pending = z
+        return z
+
+    def answer(self, f, g, feasible, failed=False):
+        z = self.pending
+        self.journal.append((z, float(f), np.array(g, dtype=float)))
+        self.pending = None
+        if feasible and (self.best is None or f < self.best[0]):
+            self.best = (float(f), z, len(self.journal) - 1)
+        self.n_failed += bool(failed)
+        self._tell.put((float(f), np.array(g, dtype=float)))
+
+    def stop(self):
+        if self._thread is not None:
+            if self.pending is not None:
+                self._tell.put(None)
+            try:
+                self._ask.get(timeout=10)
+            except queue.Empty:
+                pass
+            self._thread.join(timeout=10)
+            self._thread = None
+
+
+def _check_number(name, value, low, integer=False):
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if integer:
+        ok = ok and isinstance(value, numbers.Integral)
+    if not (ok and math.isfinite(value) and value >= low):
+        kind = "an integer" if integer else "a finite number"
+        raise ValueError(f"{name} must be {kind} >= {low}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+class GradientDescent(Algorithm):
+    """Local gradient-based optimisation from one or more starts (module docstring).
+
+    Parameters
+    ----------
+    method : {"mma", "ccsaq", "slsqp"}
+        nlopt's LD_MMA, LD_CCSAQ (Svanberg's conservative methods) or LD_SLSQP.
+    starts : array_like or None
+        Initial designs, shape (k, n_var) (each moved onto box, curvature and volume by the
+        repair first); None: ``n_starts`` A.1 designs drawn with the run's generator.
+    n_starts : int
+        Starts drawn when ``starts`` is None.
+    max_evaluations : int
+        Value-and-gradient evaluations per start (nlopt's maxeval).
+    xtol_rel, ftol_rel : float
+        nlopt's relative tolerances on the (scaled) design and on the cost.
+    failed_value : float
+        Told to nlopt for a design that did not detach.
+    active_tol : float
+        A constraint (normalised, G <= 0) or bound (scaled variable) within this of its limit
+        counts as active in the KKT report.
+    constraint_margin : float
+        nlopt sees the normalised constraints as ``G + margin <= 0``: a method whose iterates
+        overshoot a nonlinear constraint slightly (SLSQP and the bilinear volume) still gives
+        designs the problem accepts (its own slack is 1e-9 relative).
+    """
+
+    #: The problem must not repair (gradients are not defined through the repair).
+    problem_repairs = False
+
+    def __init__(self, method="mma", starts=None, n_starts=1, max_evaluations=200,
+                 xtol_rel=1e-6, ftol_rel=1e-9, failed_value=1e3, active_tol=1e-6,
+                 constraint_margin=1e-6, output=None, **kwargs):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
+        self.method = method
+        self.starts = None if starts is None else np.atleast_2d(np.asarray(starts, float))
+        self.n_starts = _check_number("n_starts", n_starts, 1, integer=True)
+        self.max_evaluations = _check_number("max_evaluations", max_evaluations, 1,
+                                             integer=True)
+        self.xtol_rel = _check_number("xtol_rel", xtol_rel, 0.0)
+        self.ftol_rel = _check_number("ftol_rel", ftol_rel, 0.0)
+        self.failed_value = _check_number("failed_value", failed_value, -np.inf)
+        self.active_tol = _check_number("active_tol", active_tol, 0.0)
+        self.constraint_margin = _check_number("constraint_margin", constraint_margin, 0.0)
+        # it ends when every start's nlopt has ended (pymoo's default would stop on a
+        # stalled best cost); a study's generations still bound it
+        kwargs.setdefault("termination", NoTermination())
+        super().__init__(output=SingleObjectiveOutput() if output is None else output,
+                         **kwargs)
+        self.runs = []
+        self.n_gradient_evaluations = 0
+
+    def __repr__(self):
+        k = self.n_starts if self.starts is None else len(self.starts)
+        return f"GradientDescent(method={self.method!r}, starts={k}, " \
+               f"max_evaluations={self.max_evaluations})"
+
+    # ---- set-up ---------------------------------------------------------------------------
+
+    def _setup(self, problem, **kwargs):
+        if problem.n_obj != 1:
+            raise ValueError(f"{self.method} is single-objective, the problem has "
+                             f"n_obj={problem.n_obj}")
+        if getattr(problem, "repair", False):
+            raise ValueError("the gradient methods need a problem with repair=False "
+                             "(gradients are not defined through the repair)")
+        self.space = getattr(problem, "design_space", None)
+        if self.space is None:
+            raise ValueError("the gradient methods need a peel problem (design_space)")
+        _nlopt()
+        self._xl = np.asarray(problem.xl, dtype=float).copy()
+        self._xu = np.asarray(problem.xu, dtype=float).copy()
+        if self.starts is not None and self.starts.shape[1] != problem.n_var:
+            raise ValueError(f"starts must have {problem.n_var} columns (the genome), got "
+                             f"shape {self.starts.shape}")
+        self.evaluator = _TrialEvaluator(evaluate_values_of=["F", "G", "H", "dF"])
+
+    def _to_x(self, z):
+        return self._xl + np.asarray(z, dtype=float) * (self._xu - self._xl)
+
+    def _to_z(self, x):
+        return np.clip((np.asarray(x, dtype=float) - self._xl) / (self._xu - self._xl), 0, 1)
+
+    def _config(self):
+        space, span = self.space, self._xu - self._xl
+
+        margin = self.constraint_margin
+
+        def constraints(result, z, grad):
+            x = self._to_x(z)
+            result[:] = space.constraint_values_pairs(x) + margin
+            if grad.size:
+                grad[:] = space.constraint_jacobian_pairs(x) * span
+
+        return {"method": self.method, "constraints": constraints,
+                "n_constr": self.space.n_constr_pairs, "max_evaluations": self.max_evaluations,
+                "xtol_rel": self.xtol_rel, "ftol_rel": self.ftol_rel}
+
+    # ---- pymoo hooks ------------------------------------------------------------------------
+
+    def _initialize_infill(self):
+        from peelshape.operators.kernels import repair_designs
+
+        if self.starts is None:
+            from peelshape.operators.pymoo_ops import PaperSampling
+
+            X0 = PaperSampling().do(self.problem, self.n_starts, algorithm=self,
+                                    random_state=self.random_state).get("X")
+        else:
+            X0 = self.starts
+        X0 = np.asarray(X0, dtype=float)
+        X = repair_designs(self.space, X0).X
+        self.runs = [_Start(k, X0[k], self._to_z(X[k])) for k in range(len(X))]
+        return self._collect()
+
+    def _collect(self):
+        cfg = self._config()
+        Z, owners = [], []
+        for run in self.runs:
+            z = run.pending if (run.pending is not None and run._thread is not None) \
+                else run.request(cfg)
+            if z is not None:
+                Z.append(z)
+                owners.append(run.index)
+        self._owners = owners
+        if not Z:
+            return None
+        return Population.new(X=self._to_x(np.array(Z)))
+
+    def _initialize_advance(self, infills=None, **kwargs):
+        self._advance(infills)
+
+    def _infill(self):
+        pop = self._collect()
+        if pop is None:              # every start has ended
+            self.termination.terminate()
+            return Population.empty()
+        return pop
+
+    def _advance(self, infills=None, **kwargs):
+        if infills is None or not len(infills):
+            return
+        from peelshape.problems.peel import GRAD_EXACT
+
+        F = np.asarray(infills.get("F"), dtype=float)[:, 0]
+        dF = np.asarray(infills.get("dF"), dtype=float)[:, 0, :]
+        CV = np.asarray(infills.get("CV"), dtype=float).reshape(-1)
+        gs = np.asarray(infills.get("grad_status")).reshape(-1)
+        span = self._xu - self._xl
+        self.n_gradient_evaluations += len(infills)
+        for j, k in enumerate(self._owners):
+            if gs[j] == GRAD_EXACT and np.isfinite(F[j]):
+                # a best design must also keep the geometry (CV: the geometric columns)
+                self.runs[k].answer(F[j], dF[j] * span, feasible=bool(CV[j] <= 0))
+            else:
+                self.runs[k].answer(self.failed_value, np.zeros(len(span)), feasible=False,
+                                    failed=True)
+        self.pop = infills if self.pop is None or not len(self.pop) else \
+            Population.merge(self.pop, infills)
+        # ask now (the points stay pending), so that the run ends with its last evaluation
+        if self._collect() is None:
+            self.termination.terminate()
+
+    def _set_optimum(self):
+        pool = self.pop if self.opt is None else Population.merge(self.opt, self.pop)
+        self.opt = filter_optimum(pool, least_infeasible=True)
+
+    def _finalize(self):
+        for run in self.runs:
+            run.stop()
+
+    # ---- the report ---------------------------------------------------------------------------
+
+    def kkt_report(self):
+        """Per start: initial and best cost, evaluations, nlopt's outcome and the KKT check of
+        the best design (:func:`kkt_check`); a list of dicts."""
+        out = []
+        for run in self.runs:
+            row = {"start": run.index, "evaluations": len(run.journal),
+                   "failed_evaluations": run.n_failed,
+                   "outcome": None if run.outcome is None else run.outcome["result"],
+                   "initial_cost": run.journal[0][1] if run.journal else None,
+                   "best_cost": None if run.best is None else run.best[0],
+                   "best_evaluation": None if run.best is None else run.best[2] + 1}
+            if run.best is not None:
+                f, z, i = run.best
+                row["kkt"] = kkt_check(self.space, self._to_x(z), run.journal[i][2],
+                                       self._xu - self._xl, self.active_tol,
+                                       self.constraint_margin)
+            out.append(row)
+        return out
+
+    @property
+    def best_x(self):
+        """The best design over all starts (genome), or None."""
+        best = [r.best for r in self.runs if r.best is not None]
+        if not best:
+            return None
+        return self._to_x(min(best, key=lambda b: b[0])[1])
+
+
+def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
+    """First-order optimality of design ``x`` in the scaled variables.
+
+    Parameters
+    ----------
+    space : DesignSpace
+    x : ndarray (n_var,)
+    grad_z : ndarray (n_var,)
+        Gradient of the cost w.r.t. the scaled variables ``z = (x - xl) / span``.
+    span : ndarray (n_var,)
+        ``xu - xl``.
+    active_tol : float
+    margin : float
+        The algorithm's constraint margin (a constraint at ``-margin`` is active).
+
+    Returns
+    -------
+    dict
+        ``grad_norm`` (|grad f|), ``residual_norm`` (|grad f + J_A^T lambda|, the projected
+        gradient), ``relative_residual`` (their ratio), the active counts (``volume``,
+        ``curvature_H``, ``curvature_W``, ``lower_bounds``, ``upper_bounds``), the volume
+        multiplier, the largest curvature multiplier and the multipliers' sum.
+    """
+    from scipy.optimize import nnls
+
+    G = space.constraint_values_pairs(x)
+    J = space.constraint_jacobian_pairs(x) * span
+    z = (x - space.xl) / span
+    act = np.flatnonzero(G >= -active_tol - margin)
+    lower = np.flatnonzero(z <= active_tol)
+    upper = np.flatnonzero(z >= 1 - active_tol)
+    n = len(x)
+    cols = [J[act].T]
+    if len(lower):
+        cols.append(-np.eye(n)[:, lower])     # -z <= 0
+    if len(upper):
+        cols.append(np.eye(n)[:, upper])      # z - 1 <= 0
+    A = np.concatenate(cols, axis=1) if cols else np.zeros((n, 0))
+    g = np.asarray(grad_z, dtype=float)
+    if A.shape[1]:
+        lam, res = nnls(A, -g, maxiter=50 * max(A.shape))
+    else:
+        lam, res = np.zeros(0), float(np.linalg.norm(g))
+    m = space.n_nodes - 2                      # curvature pairs per curve and sign
+    kind = np.where(act == 0, "volume", np.where(act <= 2 * m, "curvature_H", "curvature_W"))
+    lam_c = lam[:len(act)]
+    gn = float(np.linalg.norm(g))
+    return {"grad_norm": gn, "residual_norm": float(res),
+            "relative_residual": float(res / gn) if gn > 0 else 0.0,
+            "active": {"volume": int(np.sum(kind == "volume")),
+                       "curvature_H": int(np.sum(kind == "curvature_H")),
+                       "curvature_W": int(np.sum(kind == "curvature_W")),
+                       "lower_bounds": int(len(lower)), "upper_bounds": int(len(upper))},
+            "volume_multiplier": float(lam_c[kind == "volume"].sum()),
+            "max_curvature_multiplier": float(lam_c[kind != "volume"].max())
+            if np.any(kind != "volume") else 0.0,
+            "multiplier_sum": float(lam.sum())}
+
+
+# ---------------------------------------------------------------------------------------------
+# starts from a study file
+# ---------------------------------------------------------------------------------------------
+
+
+def _start_error(i, entry, why):
+    return ValueError(f"starts[{i}] = {entry!r}: {why}; allowed: a design CSV path (columns S, "
+                      "H, W), {uniform: [H, W]}, {benchmark: [H family, W family]} or "
+                      "{benchmark: all} (families I..V)")
+
+
+def resolve_starts(entries, space=None):
+    """Initial designs from a study's ``starts`` option, shape (k, n_var).
+
+    Entries: a path to a design CSV (``best_design.csv``: columns S, H, W; linearly
+    interpolated onto the design mesh, so a design of another mesh is a start too);
+    ``{"uniform": [H, W]}``; ``{"benchmark": [h, w]}`` (docs/model.md §3, on this design mesh,
+    volume 7.5e5 as in the paper); ``{"benchmark": "all"}`` (the 25 shapes). Each start is moved
+    onto box, curvature and volume by the algorithm (the repair) before it runs.
+
+    With ``space`` None only the entries' form is checked (a config's dry build); returns None.
+    """
+    import csv
+    from pathlib import Path
+
+    from peelshape.geometry import BENCHMARK_FAMILIES, benchmark_shape
+
+    if entries is None:
+        return None
+    if not isinstance(entries, (list, tuple)) or not entries:
+        raise ValueError(f"starts must be a non-empty list or null, got {entries!r}")
+    rows = []
+    for i, entry in enumerate(entries):
+        if isinstance(entry, str):
+            path = Path(entry)
+            if not path.is_file():
+                raise _start_error(i, entry, "no such file")
+            if space is None:
+                continue
+            with open(path, newline="") as fh:
+                data = [r for r in csv.DictReader(row for row in fh if not row.startswith("#"))]
+            try:
+                S = np.array([float(r["S"]) for r in data])
+                H = np.array([float(r["H"]) for r in data])
+                W = np.array([float(r["W"]) for r in data])
+            except (KeyError, ValueError) as exc:
+                raise _start_error(i, entry, f"not a design CSV ({exc})") from None
+            nodes = space.nodes
+            rows.append(space.join(np.interp(nodes, S, H), np.interp(nodes, S, W)))
+        elif isinstance(entry, dict) and len(entry) == 1 and "uniform" in entry:
+            v = entry["uniform"]
+            if not (isinstance(v, (list, tuple)) and len(v) == 2
+                    and all(isinstance(a, numbers.Real) and not isinstance(a, bool)
+                            and math.isfinite(a) and a > 0 for a in v)):
+                raise _start_error(i, entry, "uniform needs two positive numbers [H, W]")
+            if space is not None:
+                rows.append(space.join(np.full(space.n_nodes, float(v[0])),
+                                       np.full(space.n_nodes, float(v[1]))))
+        elif isinstance(entry, dict) and len(entry) == 1 and "benchmark" in entry:
+            v = entry["benchmark"]
+            if v == "all":
+                pairs = [(h, w) for h in BENCHMARK_FAMILIES for w in BENCHMARK_FAMILIES]
+            elif (isinstance(v, (list, tuple)) and len(v) == 2
+                  and all(f in BENCHMARK_FAMILIES for f in v)):
+                pairs = [tuple(v)]
+            else:
+                raise _start_error(i, entry, "benchmark needs [H family, W family] or all")
+            if space is not None:
+                for h, w in pairs:
+                    _, H, W, _ = benchmark_shape(h, w, n_el_design=space.n_el_opt,
+                                                 length=space.length)
+                    rows.append(space.join(H, W))
+        else:
+            raise _start_error(i, entry, "not a start")
+    return None if space is None else np.array(rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# the hybrid: exploration, then a gradient polish of the best designs
+# ---------------------------------------------------------------------------------------------
+
+
+class Hybrid(Algorithm):
+    """A global search for ``explore_generations`` generations, then :class:`GradientDescent`
+    from its ``n_polish`` best distinct feasible designs (one start each, run together).
+
+    Both stages are attributes of this algorithm and pickle with it, so a checkpointed run
+    resumes exactly in either stage. One generation of this algorithm is one generation of the
+    stage that runs.
+
+    Parameters
+    ----------
+    explore : str
+        A registry algorithm that keeps the geometry itself (``paper_ga``, ``ga``, ``de``,
+        ``pso``: not ``cmaes``, whose problem must repair).
+    explore_generations : int
+        Its generations after the initial population.
+    explore_options : dict or None
+        Its options (registry names).
+    method, max_evaluations, xtol_rel, ftol_rel, failed_value :
+        Of the polish (:class:`GradientDescent`).
+    n_polish : int
+        Starts of the polish.
+    """
+
+    problem_repairs = False
+
+    def __init__(self, explore="paper_ga", explore_generations=100, explore_options=None,
+                 method="mma", n_polish=3, max_evaluations=200, xtol_rel=1e-6, ftol_rel=1e-9,
+                 failed_value=1e3, output=None, **kwargs):
+        from peelshape.algorithms.registry import ALGORITHMS, problem_repairs
+
+        if explore not in ALGORITHMS or explore in ("hybrid", *METHODS):
+            raise ValueError(f"explore must be a global registry algorithm, got {explore!r}")
+        if problem_repairs(explore):
+            raise ValueError(f"explore = {explore!r} needs a problem that repairs, the polish "
+                             "one that does not: choose paper_ga, ga, de or pso")
+        self.explore = explore
+        self.explore_generations = _check_number("explore_generations", explore_generations,
+                                                 0, integer=True)
+        self.explore_options = dict(explore_options or {})
+        self.n_polish = _check_number("n_polish", n_polish, 1, integer=True)
+        self.polish_options = dict(method=method, max_evaluations=max_evaluations,
+                                   xtol_rel=xtol_rel, ftol_rel=ftol_rel,
+                                   failed_value=failed_value)
+        GradientDescent(**self.polish_options)       # checks the options
+        kwargs.setdefault("termination", NoTermination())   # it ends with its polish
+        super().__init__(output=SingleObjectiveOutput() if output is None else output,
+                         **kwargs)
+        self.stage = "explore"
+        self.inner = self.polish = None
+
+    def __repr__(self):
+        return (f"Hybrid(explore={self.explore!r}, explore_generations="
+                f"{self.explore_generations}, n_polish={self.n_polish}, "
+                f"polish={self.polish_options['method']!r})")
+
+    def _setup(self, problem, **kwargs):
+        from peelshape.algorithms.registry import generations_termination, make_algorithm
+
+        if getattr(problem, "repair", False):
+            raise ValueError("the hybrid needs a problem with repair=False")
+        self.inner = make_algorithm(self.explore, problem, dict(self.explore_options))
+        self.inner.setup(problem, termination=generations_termination(self.explore_generations),
+                         seed=self.seed)
+        self.evaluator.n_eval = 0
+
+    def next(self):
+        if self.start_time is None:
+            self.start_time = time.time()
+        if self.stage == "explore":
+            self.inner.next()
+            self.off, self.pop = self.inner.off, self.inner.pop
+            if not self.inner.has_next():
+                self._start_polish()
+        else:
+            self.polish.next()
+            self.off, self.pop = self.polish.off, self.polish.pop
+            if not self.polish.has_next():
+                self.termination.terminate()
+        self.evaluator.n_eval = self.inner.evaluator.n_eval + (
+            0 if self.polish is None else self.polish.evaluator.n_eval)
+        # pymoo's count: the termination sees this generation's number, then it moves on
+        self.n_iter = 1 if self.n_iter is None else self.n_iter
+        self.is_initialized = True
+        self._set_optimum()
+        self.termination.update(self)
+        if self.termination.has_terminated():
+            self._finalize()
+        self.n_iter += 1
+
+    def _start_polish(self):
+        pool = self.inner.pop if self.inner.opt is None else Population.merge(self.inner.opt,
+                                                                               self.inner.pop)
+        X = np.asarray(pool.get("X"), dtype=float)
+        F = np.asarray(pool.get("F"), dtype=float)[:, 0]
+        CV = np.asarray(pool.get("CV"), dtype=float).reshape(-1)
+        starts = []
+        for i in np.argsort(F):
+            if CV[i] > 0 or not np.isfinite(F[i]):
+                continue
+            if any(np.array_equal(X[i], s) for s in starts):
+                continue
+            starts.append(X[i])
+            if len(starts) == self.n_polish:
+                break
+        if not starts:
+            raise RuntimeError("the exploration found no feasible design to polish")
+        from pymoo.termination.max_gen import MaximumGenerationTermination
+
+        self.polish = GradientDescent(starts=np.array(starts), **self.polish_options)
+        self.polish.setup(self.problem, seed=self.seed, termination=MaximumGenerationTermination(
+            self.polish_options["max_evaluations"] + 2))
+        self.stage = "polish"
+
+    def _set_optimum(self):
+        pool = self.pop if self.opt is None else Population.merge(self.opt, self.pop)
+        self.opt = filter_optimum(pool, least_infeasible=True)
+
+    def _finalize(self):
+        if self.polish is not None:
+            self.polish._finalize()
+
+    def repair_counts(self, off, totals):
+        from peelshape.algorithms.registry import repair_counts
+
+        if self.stage == "explore" or self.polish is None:
+            fallbacks, repaired, now = repair_counts(self.inner, off, totals)
+            return fallbacks, repaired, now
+        return 0, 0, totals
+
+    @property
+    def n_gradient_evaluations(self):
+        return 0 if self.polish is None else self.polish.n_gradient_evaluations
+
+    def kkt_report(self):
+        return [] if self.polish is None else self.polish.kkt_report()

@@ -1,0 +1,114 @@
+"""The gradient methods (nlopt MMA / CCSAQ / SLSQP in peelshape.algorithms.gradient), their
+starts, the KKT check and the hybrid. Resume after SIGKILL is in tests/test_studies.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pymoo.optimize import minimize
+
+from peelshape.algorithms.gradient import GradientDescent, Hybrid, kkt_check, resolve_starts
+from peelshape.algorithms.registry import make_algorithm
+from peelshape.geometry import DesignSpace
+from peelshape.problems.peel import ThreeObjectivePeelProblem, WeightedPeelProblem
+
+SPACE = DesignSpace(n_el_opt=10)
+BEST_4_2 = "studies/results/paper_4_2/best_design.csv"
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return WeightedPeelProblem(SPACE, n_el_h=40)
+
+
+@pytest.mark.parametrize("method", ["mma", "slsqp"])
+def test_a_local_run_improves_a_uniform_start_and_reports(method, problem):
+    alg = make_algorithm(method, problem, {"starts": [{"uniform": [20.0, 140.0]}],
+                                           "max_evaluations": 25})
+    res = minimize(problem, alg, seed=0)
+    alg = res.algorithm                          # minimize runs a copy
+    rep = alg.kkt_report()[0]
+    assert rep["evaluations"] <= 25 and rep["best_cost"] < rep["initial_cost"] - 0.05
+    assert res.F[0] == pytest.approx(rep["best_cost"], rel=1e-12)
+    assert alg.n_gradient_evaluations == rep["evaluations"]
+    k = rep["kkt"]
+    assert set(k["active"]) == {"volume", "curvature_H", "curvature_W", "lower_bounds",
+                                "upper_bounds"}
+    assert 0.0 <= k["relative_residual"] <= 1.0 and np.isfinite(k["grad_norm"])
+    assert SPACE.is_feasible(alg.best_x)
+
+
+def test_kkt_check_of_a_design_on_the_volume_bound():
+    """grad f = -2 grad V / V_max at a design on the volume bound: multiplier 2, residual 0;
+    the opposite gradient is not stationary (residual = |grad|)."""
+    H = np.full(SPACE.n_nodes, 20.0)
+    W = np.full(SPACE.n_nodes, SPACE.V_max / (SPACE.length * 20.0))
+    x = SPACE.join(H, W)
+    span = SPACE.xu - SPACE.xl
+    g = -2.0 * SPACE.volume_gradient(x) / SPACE.V_max * span
+    k = kkt_check(SPACE, x, g, span, active_tol=1e-6)
+    assert k["active"]["volume"] == 1
+    assert k["volume_multiplier"] == pytest.approx(2.0, rel=1e-9)
+    assert k["relative_residual"] < 1e-9
+    k = kkt_check(SPACE, x, -g, span, active_tol=1e-6)
+    assert k["relative_residual"] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_starts_from_files_uniform_and_benchmark_strips():
+    fine = DesignSpace(n_el_opt=100)
+    coarse = DesignSpace(n_el_opt=50)
+    X50 = resolve_starts([BEST_4_2], coarse)[0]
+    X100 = resolve_starts([BEST_4_2], fine)[0]
+    H50, _ = coarse.split(X50)
+    H100, _ = fine.split(X100)
+    assert np.array_equal(H100[::2], H50)        # the common nodes keep their values
+    X = resolve_starts([{"uniform": [20, 150]}, {"benchmark": ["I", "V"]},
+                        {"benchmark": "all"}], SPACE)
+    assert X.shape == (27, SPACE.n_var) and np.all(X[0, :SPACE.n_nodes] == 20)
+    assert resolve_starts([{"uniform": [20, 150]}]) is None      # a dry check
+    for bad, what in [(["nowhere.csv"], "no such file"), ([{"uniform": [20]}], "two positive"),
+                      ([{"benchmark": ["I", "VI"]}], "families"), ([3], "not a start"),
+                      ([], "non-empty")]:
+        with pytest.raises(ValueError, match=what):
+            resolve_starts(bad, SPACE)
+
+
+def test_options_and_problems_the_methods_refuse(problem):
+    with pytest.raises(ValueError, match="method must be one of"):
+        GradientDescent(method="bfgs")
+    with pytest.raises(ValueError, match="max_evaluations"):
+        GradientDescent(max_evaluations=0)
+    with pytest.raises(ValueError, match="repair=False"):
+        GradientDescent().setup(WeightedPeelProblem(SPACE, n_el_h=40, repair=True))
+    with pytest.raises(ValueError, match="single-objective"):
+        make_algorithm("mma", ThreeObjectivePeelProblem(SPACE, n_el_h=40))
+    with pytest.raises(ValueError, match="columns"):
+        GradientDescent(starts=np.ones((1, 5))).setup(problem)
+    with pytest.raises(ValueError, match="explore"):
+        Hybrid(explore="cmaes")
+
+
+def test_designs_that_do_not_detach_are_backtracked_not_fatal():
+    """u_max = 60: the reference detaches (u_inf 53), wide strips (u_inf ~ 70) do not."""
+    prob = WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"u_max": 60.0})
+    alg = make_algorithm("mma", prob, {"starts": [{"uniform": [17.0, 135.0]}],
+                                       "max_evaluations": 4})
+    alg = minimize(prob, alg, seed=0).algorithm
+    rep = alg.kkt_report()[0]
+    assert rep["failed_evaluations"] >= 1 and rep["evaluations"] <= 4
+
+
+def test_the_hybrid_explores_then_polishes(problem):
+    alg = make_algorithm("hybrid", problem, {
+        "explore_generations": 2, "n_polish": 2, "max_evaluations": 5,
+        "explore_options": {"n_total": 14, "n_child": 4, "n_new": 4, "n_mut": 2}})
+    alg = minimize(problem, alg, seed=1).algorithm
+    assert alg.stage == "polish"
+    reps = alg.kkt_report()
+    # on this coarse FE mesh (40 elements: a staircase of partial snaps) some sensitivities
+    # fail (a fold not located): those evaluations count as failed, the start goes on
+    assert len(reps) == 2 and any(r["best_cost"] is not None for r in reps)
+    assert all(r["best_cost"] <= r["initial_cost"] for r in reps if r["best_cost"] is not None
+               and r["initial_cost"] < 1e3)
+    explored = alg.inner.evaluator.n_eval
+    assert alg.evaluator.n_eval == explored + alg.n_gradient_evaluations
