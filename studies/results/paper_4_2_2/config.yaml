@@ -23,8 +23,7 @@ problem:
   W_max: 300.0
   H_curv_max: 0.0625
   W_curv_max: 0.4375
-  backend: numba
-  solver: {du_max: 0.1, du_min: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
+  solver: {accuracy: null, du_max: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
     section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
 algorithm:
   name: paper_ga
