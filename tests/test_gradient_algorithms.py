@@ -63,11 +63,15 @@ def test_starts_from_files_uniform_and_benchmark_strips():
     H100, _ = fine.split(X100)
     assert np.array_equal(H100[::2], H50)        # the common nodes keep their values
     X = resolve_starts([{"uniform": [20, 150]}, {"benchmark": ["I", "V"]},
-                        {"benchmark": "all"}], SPACE)
-    assert X.shape == (27, SPACE.n_var) and np.all(X[0, :SPACE.n_nodes] == 20)
+                        {"benchmark": "all"}, list(np.arange(SPACE.n_var) + 1.0)], SPACE)
+    assert X.shape == (28, SPACE.n_var) and np.all(X[0, :SPACE.n_nodes] == 20)
+    assert np.array_equal(X[-1], np.arange(SPACE.n_var) + 1.0)
+    assert X.labels[:3] == ("uniform H 20, W 150", "benchmark (I, V)", "benchmark (I, I)")
+    assert len(X.labels) == 28 and X.labels[-1] == "genome 3"
     assert resolve_starts([{"uniform": [20, 150]}]) is None      # a dry check
     for bad, what in [(["nowhere.csv"], "no such file"), ([{"uniform": [20]}], "two positive"),
                       ([{"benchmark": ["I", "VI"]}], "families"), ([3], "not a start"),
+                      ([[1.0, 2.0]], "needs 22 values"), ([[1.0, np.nan]], "finite"),
                       ([], "non-empty")]:
         with pytest.raises(ValueError, match=what):
             resolve_starts(bad, SPACE)

@@ -38,3 +38,17 @@ def test_single_peel_block(capsys):
 def test_five_line_optimisation_block():
     block = [b for b in _blocks() if "minimize(" in b][0]
     exec(compile(block, "README.md", "exec"), {})
+
+
+@pytest.mark.slow
+def test_value_and_gradient_block(capsys):
+    """The gradient example: Psi and the shapes as quoted, the SLSQP run near its value."""
+    block = [b for b in _blocks() if "dF" in b][0]
+    exec(compile(block, "README.md", "exec"), {})
+    lines = capsys.readouterr().out.splitlines()
+    quoted = re.search(r"# ([\d.]+) (\(1, 1, 102\)) (\(1, 198, 102\))", block)
+    psi, shape_f, shape_g = lines[0].split(" ", 1)[0], *re.findall(r"\([^)]*\)", lines[0])
+    assert float(psi) == pytest.approx(float(quoted.group(1)), abs=1e-5)
+    assert (shape_f, shape_g) == (quoted.group(2), quoted.group(3))
+    about = float(re.search(r"about ([\d.]+)", block).group(1))
+    assert float(lines[1].strip("[] ")) == pytest.approx(about, abs=0.01)

@@ -45,7 +45,8 @@ from pymoo.core.population import Population
 from pymoo.util.display.single import SingleObjectiveOutput
 from pymoo.util.optimum import filter_optimum
 
-__all__ = ["METHODS", "GradientDescent", "Hybrid", "kkt_check", "resolve_starts"]
+__all__ = ["METHODS", "GradientDescent", "Hybrid", "StartDesigns", "kkt_check",
+           "resolve_starts"]
 
 #: Method name -> nlopt algorithm.
 METHODS = {"mma": "LD_MMA", "ccsaq": "LD_CCSAQ", "slsqp": "LD_SLSQP"}
@@ -87,6 +88,7 @@ class _Start:
         self.outcome = None        # {"code", "result", "message"}
         self.best = None           # (f, z, journal index) of the best good answer
         self.n_failed = 0
+        self.initial = None        # the start's own cost (None if its peel failed)
         self._thread = self._ask = self._tell = None
 
     def __getstate__(self):
@@ -177,6 +179,8 @@ class _Start:
         if feasible and (self.best is None or f < self.best[0]):
             self.best = (float(f), z, len(self.journal) - 1)
         self.n_failed += bool(failed)
+        if len(self.journal) == 1:
+            self.initial = None if failed else float(f)
         self._tell.put((float(f), np.array(g, dtype=float)))
 
     def stop(self):
@@ -237,7 +241,10 @@ class GradientDescent(Algorithm):
         if method not in METHODS:
             raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
         self.method = method
+        labels = getattr(starts, "labels", ())
         self.starts = None if starts is None else np.atleast_2d(np.asarray(starts, float))
+        self.start_labels = tuple(labels) if self.starts is not None and len(labels) == len(
+            self.starts) else None
         self.n_starts = _check_number("n_starts", n_starts, 1, integer=True)
         self.max_evaluations = _check_number("max_evaluations", max_evaluations, 1,
                                              integer=True)
@@ -380,10 +387,12 @@ class GradientDescent(Algorithm):
         the best design (:func:`kkt_check`); a list of dicts."""
         out = []
         for run in self.runs:
-            row = {"start": run.index, "evaluations": len(run.journal),
+            label = (self.start_labels[run.index] if self.start_labels
+                     else ("A.1 design" if self.starts is None else "given"))
+            row = {"start": run.index, "label": label, "evaluations": len(run.journal),
                    "failed_evaluations": run.n_failed,
                    "outcome": None if run.outcome is None else run.outcome["result"],
-                   "initial_cost": run.journal[0][1] if run.journal else None,
+                   "initial_cost": run.initial,
                    "best_cost": None if run.best is None else run.best[0],
                    "best_evaluation": None if run.best is None else run.best[2] + 1}
             if run.best is not None:
@@ -469,20 +478,38 @@ def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
 
 def _start_error(i, entry, why):
     return ValueError(f"starts[{i}] = {entry!r}: {why}; allowed: a design CSV path (columns S, "
-                      "H, W), {uniform: [H, W]}, {benchmark: [H family, W family]} or "
-                      "{benchmark: all} (families I..V)")
+                      "H, W), a genome [H_1..H_n, W_1..W_n], {uniform: [H, W]}, {benchmark: "
+                      "[H family, W family]} or {benchmark: all} (families I..V)")
+
+
+class StartDesigns(np.ndarray):
+    """The genomes of :func:`resolve_starts` (an ndarray) with their ``labels``."""
+
+    def __new__(cls, X, labels):
+        obj = np.asarray(X, dtype=float).view(cls)
+        obj.labels = tuple(labels)
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.labels = getattr(obj, "labels", ())
 
 
 def resolve_starts(entries, space=None):
     """Initial designs from a study's ``starts`` option, shape (k, n_var).
 
     Entries: a path to a design CSV (``best_design.csv``: columns S, H, W; linearly
-    interpolated onto the design mesh, so a design of another mesh is a start too);
+    interpolated onto the design mesh, so a design of another mesh is a start too); a genome
+    (``n_var`` numbers);
     ``{"uniform": [H, W]}``; ``{"benchmark": [h, w]}`` (docs/model.md §3, on this design mesh,
     volume 7.5e5 as in the paper); ``{"benchmark": "all"}`` (the 25 shapes). Each start is moved
     onto box, curvature and volume by the algorithm (the repair) before it runs.
 
     With ``space`` None only the entries' form is checked (a config's dry build); returns None.
+
+    Returns
+    -------
+    StartDesigns or None
+        Shape (k, n_var), with ``labels`` naming each start (for the reports).
     """
     import csv
     from pathlib import Path
@@ -493,7 +520,7 @@ def resolve_starts(entries, space=None):
         return None
     if not isinstance(entries, (list, tuple)) or not entries:
         raise ValueError(f"starts must be a non-empty list or null, got {entries!r}")
-    rows = []
+    rows, names = [], []
     for i, entry in enumerate(entries):
         if isinstance(entry, str):
             path = Path(entry)
@@ -511,6 +538,18 @@ def resolve_starts(entries, space=None):
                 raise _start_error(i, entry, f"not a design CSV ({exc})") from None
             nodes = space.nodes
             rows.append(space.join(np.interp(nodes, S, H), np.interp(nodes, S, W)))
+            names.append(str(entry))
+        elif isinstance(entry, (list, tuple, np.ndarray)) and np.ndim(entry) == 1:
+            g = np.asarray(entry, dtype=float) if all(
+                isinstance(v, numbers.Real) and not isinstance(v, bool) for v in entry) else None
+            if g is None or not np.all(np.isfinite(g)):
+                raise _start_error(i, entry, "a genome needs finite numbers")
+            if space is not None:
+                if g.size != space.n_var:
+                    raise _start_error(i, "[...]", f"a genome needs {space.n_var} values "
+                                                   f"(H_1..H_n, W_1..W_n), got {g.size}")
+                rows.append(g)
+                names.append(f"genome {i}")
         elif isinstance(entry, dict) and len(entry) == 1 and "uniform" in entry:
             v = entry["uniform"]
             if not (isinstance(v, (list, tuple)) and len(v) == 2
@@ -520,6 +559,7 @@ def resolve_starts(entries, space=None):
             if space is not None:
                 rows.append(space.join(np.full(space.n_nodes, float(v[0])),
                                        np.full(space.n_nodes, float(v[1]))))
+                names.append(f"uniform H {v[0]:g}, W {v[1]:g}")
         elif isinstance(entry, dict) and len(entry) == 1 and "benchmark" in entry:
             v = entry["benchmark"]
             if v == "all":
@@ -534,9 +574,10 @@ def resolve_starts(entries, space=None):
                     _, H, W, _ = benchmark_shape(h, w, n_el_design=space.n_el_opt,
                                                  length=space.length)
                     rows.append(space.join(H, W))
+                    names.append(f"benchmark ({h}, {w})")
         else:
             raise _start_error(i, entry, "not a start")
-    return None if space is None else np.array(rows)
+    return None if space is None else StartDesigns(np.array(rows), tuple(names))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -639,20 +680,23 @@ class Hybrid(Algorithm):
         X = np.asarray(pool.get("X"), dtype=float)
         F = np.asarray(pool.get("F"), dtype=float)[:, 0]
         CV = np.asarray(pool.get("CV"), dtype=float).reshape(-1)
-        starts = []
+        starts, picked = [], []
         for i in np.argsort(F):
             if CV[i] > 0 or not np.isfinite(F[i]):
                 continue
             if any(np.array_equal(X[i], s) for s in starts):
                 continue
             starts.append(X[i])
+            picked.append(i)
             if len(starts) == self.n_polish:
                 break
         if not starts:
             raise RuntimeError("the exploration found no feasible design to polish")
         from pymoo.termination.max_gen import MaximumGenerationTermination
 
-        self.polish = GradientDescent(starts=np.array(starts), **self.polish_options)
+        names = [f"explored design {k + 1} (Psi {F[i]:.4f})" for k, i in enumerate(picked)]
+        self.polish = GradientDescent(starts=StartDesigns(np.array(starts), names),
+                                      **self.polish_options)
         self.polish.setup(self.problem, seed=self.seed, termination=MaximumGenerationTermination(
             self.polish_options["max_evaluations"] + 2))
         self.stage = "polish"

@@ -307,7 +307,8 @@ def _gradient_lines(grad):
         a = k.get("active", {})
         act = ", ".join(str(a.get(n, "-")) for n in ("volume", "curvature_H", "curvature_W",
                                                      "lower_bounds", "upper_bounds"))
-        lines.append(f"| {r['start']} | {fmt(r['initial_cost'])} | {fmt(r['best_cost'])} | "
+        lines.append(f"| {r['start']}: {r.get('label', '')} | {fmt(r['initial_cost'])} | "
+                     f"{fmt(r['best_cost'])} | "
                      f"{r['evaluations']} ({r['failed_evaluations']}) | {r['outcome'] or '-'} "
                      f"| {fmt(k.get('grad_norm'), 3)} | {fmt(k.get('relative_residual'), 3)} "
                      f"| {act} |")
