@@ -61,7 +61,12 @@ def test_starts_from_files_uniform_and_benchmark_strips():
     X100 = resolve_starts([BEST_4_2], fine)[0]
     H50, _ = coarse.split(X50)
     H100, _ = fine.split(X100)
-    assert np.array_equal(H100[::2], H50)        # the common nodes keep their values
+    np.testing.assert_allclose(H100[::2], H50, rtol=1e-12)  # the common nodes keep their values
+    # between them a cubic spline: its second differences stay near the coarse ones (a
+    # piecewise-linear carry-over would double them at the coarse nodes)
+    d50 = np.abs(np.diff(H50, 2)).max() / coarse.element_length**2
+    d100 = np.abs(np.diff(H100, 2)).max() / fine.element_length**2
+    assert d100 < 1.5 * d50
     X = resolve_starts([{"uniform": [20, 150]}, {"benchmark": ["I", "V"]},
                         {"benchmark": "all"}, list(np.arange(SPACE.n_var) + 1.0)], SPACE)
     assert X.shape == (28, SPACE.n_var) and np.all(X[0, :SPACE.n_nodes] == 20)

@@ -963,3 +963,11 @@ def test_extended_run_equals_a_straight_run(tmp_path):
     X1, F1 = _population(tmp_path / "ext")
     assert np.array_equal(X0, X1) and np.array_equal(F0, F1)
     assert [int(r["generation"]) for r in _log_rows(tmp_path / "ext")] == list(range(6))
+
+
+def test_a_member_start_must_name_an_earlier_member(tmp_path):
+    text = ("kind: family\ngenerations: 2\nalgorithm: {name: slsqp}\nmembers:\n"
+            "  - {name: a, problem: {n_el_opt: 10}, algorithm_options: {starts: [{member: b}]}}\n"
+            "  - {name: b, problem: {n_el_opt: 20}}\n")
+    with pytest.raises(ConfigError, match="'b' is not an earlier member"):
+        load_config(write_yaml(tmp_path / "f.yaml", text))

@@ -479,7 +479,22 @@ def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
 def _start_error(i, entry, why):
     return ValueError(f"starts[{i}] = {entry!r}: {why}; allowed: a design CSV path (columns S, "
                       "H, W), a genome [H_1..H_n, W_1..W_n], {uniform: [H, W]}, {benchmark: "
-                      "[H family, W family]} or {benchmark: all} (families I..V)")
+                      "[H family, W family]}, {benchmark: all} (families I..V) or, in a "
+                      "family, {member: NAME}")
+
+
+def _onto(nodes, S, F):
+    """Nodal values ``F`` at ``S`` carried onto ``nodes``: the values themselves on the same
+    nodes, else a cubic spline through them (a piecewise-linear interpolation would double the
+    second differences at the old nodes on a mesh twice as fine, breaking the curvature bounds
+    an optimum sits on)."""
+    if len(S) == len(nodes) and np.allclose(S, nodes, rtol=0, atol=1e-9 * max(abs(S[-1]), 1)):
+        return np.asarray(F, dtype=float).copy()
+    from scipy.interpolate import CubicSpline
+
+    if len(S) < 4:
+        return np.interp(nodes, S, F)
+    return CubicSpline(S, F)(nodes)
 
 
 class StartDesigns(np.ndarray):
@@ -497,9 +512,10 @@ class StartDesigns(np.ndarray):
 def resolve_starts(entries, space=None):
     """Initial designs from a study's ``starts`` option, shape (k, n_var).
 
-    Entries: a path to a design CSV (``best_design.csv``: columns S, H, W; linearly
-    interpolated onto the design mesh, so a design of another mesh is a start too); a genome
-    (``n_var`` numbers);
+    Entries: a path to a design CSV (``best_design.csv``: columns S, H, W; on another design
+    mesh carried over by a cubic spline through its nodal values, so a design of another mesh
+    is a start too); a genome (``n_var`` numbers); ``{"member": NAME}`` (in a family study: the
+    best design of an earlier member, which the family kind resolves);
     ``{"uniform": [H, W]}``; ``{"benchmark": [h, w]}`` (docs/model.md §3, on this design mesh,
     volume 7.5e5 as in the paper); ``{"benchmark": "all"}`` (the 25 shapes). Each start is moved
     onto box, curvature and volume by the algorithm (the repair) before it runs.
@@ -536,8 +552,7 @@ def resolve_starts(entries, space=None):
                 W = np.array([float(r["W"]) for r in data])
             except (KeyError, ValueError) as exc:
                 raise _start_error(i, entry, f"not a design CSV ({exc})") from None
-            nodes = space.nodes
-            rows.append(space.join(np.interp(nodes, S, H), np.interp(nodes, S, W)))
+            rows.append(space.join(_onto(space.nodes, S, H), _onto(space.nodes, S, W)))
             names.append(str(entry))
         elif isinstance(entry, (list, tuple, np.ndarray)) and np.ndim(entry) == 1:
             g = np.asarray(entry, dtype=float) if all(
@@ -550,6 +565,13 @@ def resolve_starts(entries, space=None):
                                                    f"(H_1..H_n, W_1..W_n), got {g.size}")
                 rows.append(g)
                 names.append(f"genome {i}")
+        elif isinstance(entry, dict) and len(entry) == 1 and "member" in entry:
+            # a family's earlier member: the family kind puts its best_design.csv here
+            if not isinstance(entry["member"], str):
+                raise _start_error(i, entry, "member needs the name of an earlier member")
+            if space is not None:
+                raise _start_error(i, entry, "a member's design is a start only inside a "
+                                             "family study (which resolves it)")
         elif isinstance(entry, dict) and len(entry) == 1 and "uniform" in entry:
             v = entry["uniform"]
             if not (isinstance(v, (list, tuple)) and len(v) == 2

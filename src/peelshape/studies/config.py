@@ -735,6 +735,11 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
             merged = _merge(cfg["problem"], over)
             _check_problem(merged, f"members[{i}].problem", ctx, "optimize")
             m["algorithm_options"] = m.get("algorithm_options") or {}
+            for e in m["algorithm_options"].get("starts") or []:
+                if isinstance(e, dict) and "member" in e and e["member"] not in names[:-1]:
+                    ctx.fail(f"members[{i}].algorithm_options.starts",
+                             f"member {e['member']!r} is not an earlier member of the family "
+                             f"(earlier: {', '.join(names[:-1]) or 'none'})", e["member"])
             if m["algorithm_options"]:
                 m["algorithm_options"] = _check_algorithm(
                     cfg["algorithm"]["name"], m["algorithm_options"],
