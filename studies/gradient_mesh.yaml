@@ -1,13 +1,14 @@
 # The Sect. 4.2 problem on three design meshes (102, 202, 402 variables; n_el_h = 4 n_el_opt),
 # SLSQP with exact gradients. Every member starts from the uniform strip 20 x 150 and from the
 # committed 4.2 GA optimum; the finer two also from the optimum of the next coarser member
-# (mesh continuation: carried over by a cubic spline, then repaired).
+# (mesh continuation: carried over by a cubic spline, then repaired). 402 variables take SLSQP
+# longer: 500 evaluations per start there (with 200 it ended at 1.8140, above the coarser 1.8072).
 kind: family
 description: >
   Sect. 4.2 (c_p = c_c = 1) at n_el_opt = 50, 100, 200 by SLSQP from a uniform strip, from the
   4.2 GA optimum and (finer meshes) from the coarser member's optimum, 200 evaluations per start.
 seed: 0
-generations: 210
+generations: 510
 problem: {c_p: 1.0, c_c: 1.0}
 algorithm:
   name: slsqp
@@ -21,4 +22,4 @@ members:
                                   {member: n_el_opt_50}]}}
   - {name: n_el_opt_200, problem: {n_el_opt: 200},
      algorithm_options: {starts: [{uniform: [20, 150]}, studies/results/paper_4_2/best_design.csv,
-                                  {member: n_el_opt_100}]}}
+                                  {member: n_el_opt_100}], max_evaluations: 500}}
