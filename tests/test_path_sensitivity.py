@@ -395,3 +395,25 @@ def test_a_staircase_of_partial_snaps_at_tight_accuracy():
         fd = (p.external_work - m.external_work) / (2 * h)
         g = r.sensitivities["external_work"] @ v
         assert abs(g - fd) <= 5e-4 * abs(fd)
+
+
+def test_an_interior_maximum_is_located_at_the_maximum_not_at_a_stationary_point_nearby():
+    """The committed 4.2 optimum: Pi_int(u) has an inflection just past its maximum; a secant
+    iteration that left the sampled bracket located a point 1.6e-5 below the sampled maximum
+    and its gradient disagreed with differences of the located values by 0.5-35 %. The located
+    maximum must be at least the sampled one, and its gradient match central differences of
+    the located values (observed 1e-8 relative)."""
+    root = Path(__file__).resolve().parents[1]
+    best = np.genfromtxt(root / "studies/results/paper_4_2/best_design.csv", delimiter=",",
+                         names=True)
+    d = np.concatenate([best["H"], best["W"]])
+    s, model, Pc, rec, ctx = peel_with_states(d)
+    g, info = ps.path_sensitivities(ctx, rec, contact_energy_design_gradient(s, model),
+                                    s.solver.detach_fraction, Pc)
+    assert info["located"]["max_internal_energy"] >= np.max(rec.internal_energy)
+    v = d * np.random.default_rng(5).standard_normal(d.size)
+    h = 1e-5
+    fd = (_located(d + h * v)["max_internal_energy"]
+          - _located(d - h * v)["max_internal_energy"]) / (2 * h)
+    gv = g["max_internal_energy"] @ v
+    assert abs(gv - fd) <= 1e-5 * np.abs(g["max_internal_energy"] * v).sum()

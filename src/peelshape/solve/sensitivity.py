@@ -399,18 +399,42 @@ def refine_interior_maximum(ctx, us, Qs, kind, u_vertex, curvature, max_iter=12)
         v_q = ctx.beam_residual(q) if kind == "int" else T.column()
         return q, T, float(v_q @ t)
 
+    # the slope at the outer samples: a maximum inside has dv/du > 0 before, < 0 after
+    lo, hi = (us[0], slope_at(us[0])[2]), (us[2], slope_at(us[2])[2])
     x = u_vertex
     q, T, g = slope_at(x)
-    x_new = min(max(x - g / curvature, us[0]), us[2])
-    for _ in range(max_iter):
+    if not (lo[1] > 0.0 > hi[1]):
+        # no bracket (a maximum at a sampled end): Newton from the vertex, clipped
+        x_new = min(max(x - g / curvature, us[0]), us[2])
+        for _ in range(max_iter):
+            if abs(x_new - x) < 1e-10 * max(abs(x), 1.0):
+                break
+            q_n, T_n, g_n = slope_at(x_new)
+            slope = (g_n - g) / (x_new - x)
+            x, q, T, g = x_new, q_n, T_n, g_n
+            if not slope < 0.0:
+                break
+            x_new = min(max(x - g / slope, us[0]), us[2])
+        return q, T, x
+    # bracketed: keep dv/du > 0 at lo and < 0 at hi; Newton / secant steps from the vertex,
+    # bisection whenever a step leaves the bracket (a secant through an inflection can walk
+    # to a minimum of v: the old iteration did, on the 4.2 optimum, 1.6e-5 below the maximum)
+    slope = curvature
+    for _ in range(4 * max_iter):
+        if g > 0.0:
+            lo = (x, g)
+        else:
+            hi = (x, g)
+        if hi[0] - lo[0] < 1e-10 * max(abs(x), 1.0) or g == 0.0:
+            break
+        x_new = x - g / slope if slope < 0.0 else None
+        if x_new is None or not lo[0] < x_new < hi[0]:
+            x_new = 0.5 * (lo[0] + hi[0])
         if abs(x_new - x) < 1e-10 * max(abs(x), 1.0):
             break
         q_n, T_n, g_n = slope_at(x_new)
         slope = (g_n - g) / (x_new - x)
         x, q, T, g = x_new, q_n, T_n, g_n
-        if not slope < 0.0:
-            break
-        x_new = min(max(x - g / slope, us[0]), us[2])
     return q, T, x
 
 
