@@ -121,3 +121,13 @@ def test_the_hybrid_explores_then_polishes(problem):
                and r["initial_cost"] < 1e3)
     explored = alg.inner.evaluator.n_eval
     assert alg.evaluator.n_eval == explored + alg.n_gradient_evaluations
+
+
+def test_stopping_ends_every_nlopt_thread(problem):
+    """A run cut short by its termination leaves no nlopt thread behind."""
+    import threading
+
+    alg = make_algorithm("slsqp", problem, {"n_starts": 2, "max_evaluations": 50, "n_gen": 2})
+    minimize(problem, alg, seed=0)
+    alive = [t for t in threading.enumerate() if t.name.startswith("peelshape-nlopt")]
+    assert not alive

@@ -183,16 +183,22 @@ class _Start:
             self.initial = None if failed else float(f)
         self._tell.put((float(f), np.array(g, dtype=float)))
 
-    def stop(self):
-        if self._thread is not None:
-            if self.pending is not None:
-                self._tell.put(None)
+    def stop(self, timeout=10.0):
+        """End the nlopt thread (a callback waiting for an answer gets None: ForcedStop)."""
+        if self._thread is None:
+            return
+        deadline = time.monotonic() + timeout
+        while self._thread.is_alive() and time.monotonic() < deadline:
             try:
-                self._ask.get(timeout=10)
+                self._tell.put_nowait(None)
+            except queue.Full:          # an answer not taken yet: the thread goes on
+                pass
+            try:
+                self._ask.get(timeout=0.05)     # a new request, or the thread's "done"
             except queue.Empty:
                 pass
-            self._thread.join(timeout=10)
-            self._thread = None
+        self._thread.join(timeout=max(deadline - time.monotonic(), 0.0))
+        self._thread = None
 
 
 def _check_number(name, value, low, integer=False):
