@@ -39,7 +39,10 @@ def test_dF_against_central_differences(kind, weighted):
     observed <= 2e-5; 1e-4 catches a dropped term of the cost or a wrong normalisation."""
     problem = weighted if kind == "weighted" else ThreeObjectivePeelProblem(
         SPACE, n_el_h=40, solver_options=TIGHT)
+    t0 = problem.gradient_seconds
     out = values(problem, X0, ["F", "dF", "G", "dG"])
+    # the cost of the evaluation is measured: the peel and the sensitivities, both > 0
+    assert all(b > a for a, b in zip(t0, problem.gradient_seconds))
     assert out["dF"].shape == (1, problem.n_obj, problem.n_var)
     assert out["dG"].shape == (1, problem.n_ieq_constr, problem.n_var)
     assert out["grad_status"][0] == GRAD_EXACT and out["status"][0] == STATUS_DETACHED

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import time
 import warnings
 from dataclasses import dataclass, field, fields, replace
 from typing import Callable
@@ -486,6 +487,9 @@ class PeelResult:
     #: the nodal design ``(H_1..H_n, W_1..W_n)``, each shape (2n,); None otherwise and for a
     #: peel that failed
     sensitivities: dict | None = None
+    #: wall time (s) of the peel (model, path; with sensitivities also keeping the states) and
+    #: of forming the sensitivities (0.0 without), measured in this call
+    seconds: tuple = (0.0, 0.0)
 
     @property
     def detached(self):
@@ -586,10 +590,12 @@ def simulate(setup, sensitivities=False):
     """
     if sensitivities:
         check_sensitivity_setup(setup)
+    t0 = time.perf_counter()
     model = build_model(setup)
     Pc = contact_energy(setup, model)
     rec = run_peel(model, setup.solver, Pc, setup.snapshot_u, keep_states=sensitivities)
     grads = None
+    t1 = time.perf_counter()
     if sensitivities and rec.status == "detached":
         from .solve.sensitivity import PathContext, path_sensitivities
 
@@ -618,4 +624,4 @@ def simulate(setup, sensitivities=False):
         max_peel_force=float(rec.max_peel_force),
         status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
         n_newton=rec.n_newton, n_relax=rec.n_relax, n_rejected=rec.n_rejected,
-        sensitivities=grads)
+        sensitivities=grads, seconds=(t1 - t0, time.perf_counter() - t1))

@@ -257,6 +257,7 @@ def peel_design(job):
               "u_inf": float(result.u_detach), "P_max": float(result.max_peel_force),
               "n_newton": int(result.n_newton)}
     if job.gradients:
+        record["seconds"] = tuple(float(t) for t in result.seconds)
         sens = result.sensitivities
         grads = None if sens is None else {k: np.asarray(sens[v], dtype=float)
                                            for k, v in GRADIENT_KEYS.items()}
@@ -533,6 +534,9 @@ class PeelProblem(Problem):
     #: Peels of this problem whose sensitivities could not be formed (``grad_status`` 2).
     n_gradient_failures = 0
     gradient_messages = ()
+    #: Wall time (s) summed over the detached value-and-gradient evaluations: the peels and
+    #: the sensitivities (``PeelResult.seconds``; measured in the workers).
+    gradient_seconds = (0.0, 0.0)
 
     def _check_gradients(self, x):
         if self.repair:
@@ -587,6 +591,9 @@ class PeelProblem(Problem):
                 for key in raw:
                     raw[key][i] = rec[key]
                 n_newton[i] = rec["n_newton"]
+                if want_dF and "seconds" in rec:
+                    self.gradient_seconds = (self.gradient_seconds[0] + rec["seconds"][0],
+                                             self.gradient_seconds[1] + rec["seconds"][1])
                 if want_dF and rec["status"] == STATUS_DETACHED:
                     if rec["gradients"] is None:
                         grad_status[i] = GRAD_FAILED

@@ -317,44 +317,27 @@ def _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra
     }
 
 
-#: Repeats of the timing of a peel against a peel with gradients (:func:`_cost_in_peels`).
-GRADIENT_TIMING_REPEATS = 7
-
-
-def _gradient_cost_ratio(problem, X, repeats=GRADIENT_TIMING_REPEATS):
-    """Time of value + gradient over the time of a peel alone, medians of ``repeats`` serial
-    runs on design ``X`` in this process (one thread)."""
-    import statistics
-
-    from ..evaluation import limit_threads
-    from ..problems.peel import peel_design
-
-    times = {False: [], True: []}
-    with limit_threads():
-        for _ in range(repeats):
-            for grad in (False, True):
-                t = time.perf_counter()
-                peel_design(problem.job(X, grad))
-                times[grad].append(time.perf_counter() - t)
-    return statistics.median(times[True]) / statistics.median(times[False])
-
-
 def _cost_in_peels(algorithm, problem, X):
-    """``peel_equivalents`` (evaluations, each at most one peel, plus the gradient evaluations
-    counted by their measured cost in peels) and, for gradient methods, ``gradient``: the
-    count, the measured cost ratio and the per-start report (KKT check)."""
+    """``peel_equivalents`` (evaluations, each at most one peel, plus the value-and-gradient
+    evaluations counted by their measured cost in peels) and, for gradient methods,
+    ``gradient``: the count, the cost ratio (the run's own: wall time of peel plus
+    sensitivities over that of the peel, summed over its detached value-and-gradient
+    evaluations, measured in the workers), the failures and the per-start report."""
     n_eval = int(algorithm.evaluator.n_eval)
     n_grad = int(getattr(algorithm, "n_gradient_evaluations", 0))
     report = getattr(algorithm, "kkt_report", None)
     if not n_grad:
         return {"peel_equivalents": float(n_eval), "gradient": None}
-    ratio = _gradient_cost_ratio(problem, X)
-    return {"peel_equivalents": round((n_eval - n_grad) + ratio * n_grad, 1),
-            "gradient": {"evaluations": n_grad, "cost_ratio": round(ratio, 3),
+    t_peel, t_sens = getattr(problem, "gradient_seconds", (0.0, 0.0))
+    ratio = (t_peel + t_sens) / t_peel if t_peel > 0 else None
+    return {"peel_equivalents": round((n_eval - n_grad) + (ratio or 1.0) * n_grad, 1),
+            "gradient": {"evaluations": n_grad,
+                         "cost_ratio": None if ratio is None else round(ratio, 3),
+                         "cost_ratio_measured_on": "the run's value-and-gradient evaluations "
+                                                   "(wall time of peel + sensitivities over "
+                                                   "the peel's, in the workers)",
                          "failures": int(getattr(problem, "n_gradient_failures", 0)),
                          "failure_messages": list(getattr(problem, "gradient_messages", ())),
-                         "cost_ratio_measured_on": "the best design, median of "
-                                                   f"{GRADIENT_TIMING_REPEATS} serial runs",
                          "starts": report() if report is not None else []}}
 
 

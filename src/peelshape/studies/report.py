@@ -294,8 +294,8 @@ def _gradient_lines(grad):
     if not grad:
         return []
     lines = ["", "## Gradient runs", "",
-             f"{grad['evaluations']} value-and-gradient evaluations, each {grad['cost_ratio']:.2f}"
-             f" peels ({grad['cost_ratio_measured_on']}). KKT check at each start's best "
+             f"{grad['evaluations']} value-and-gradient evaluations, each "
+             f"{fmt(grad['cost_ratio'], 2)} peels ({grad['cost_ratio_measured_on']}). KKT check at each start's best "
              "design: |grad Psi| in the scaled variables, the residual of grad Psi + sum "
              "lambda_i grad g_i = 0 over the active constraints (lambda >= 0, non-negative "
              "least squares), the active volume / curvature / bound constraints.", "",
