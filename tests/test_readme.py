@@ -40,15 +40,27 @@ def test_five_line_optimisation_block():
     exec(compile(block, "README.md", "exec"), {})
 
 
-@pytest.mark.slow
+def _run_blocks(*keys):
+    ns = {}
+    for key in keys:
+        block = [b for b in _blocks() if key in b][0]
+        exec(compile(block, "README.md", "exec"), ns)
+    return block
+
+
 def test_value_and_gradient_block(capsys):
-    """The gradient example: Psi and the shapes as quoted, the SLSQP run near its value."""
-    block = [b for b in _blocks() if "dF" in b][0]
-    exec(compile(block, "README.md", "exec"), {})
-    lines = capsys.readouterr().out.splitlines()
+    """Psi and the shapes the gradient example prints are the ones its comment quotes."""
+    block = _run_blocks("return_values_of")
+    line = capsys.readouterr().out.splitlines()[0]
     quoted = re.search(r"# ([\d.]+) (\(1, 1, 102\)) (\(1, 198, 102\))", block)
-    psi, shape_f, shape_g = lines[0].split(" ", 1)[0], *re.findall(r"\([^)]*\)", lines[0])
-    assert float(psi) == pytest.approx(float(quoted.group(1)), abs=1e-5)
-    assert (shape_f, shape_g) == (quoted.group(2), quoted.group(3))
+    assert float(line.split(" ", 1)[0]) == pytest.approx(float(quoted.group(1)), abs=1e-5)
+    assert re.findall(r"\([^)]*\)", line) == [quoted.group(2), quoted.group(3)]
+
+
+@pytest.mark.slow
+def test_gradient_method_block(capsys):
+    """The SLSQP example ends near the value its comment quotes."""
+    block = _run_blocks("return_values_of", "slsqp")
+    out = capsys.readouterr().out.splitlines()
     about = float(re.search(r"about ([\d.]+)", block).group(1))
-    assert float(lines[1].strip("[] ")) == pytest.approx(about, abs=0.01)
+    assert float(out[-1].strip("[] ")) == pytest.approx(about, abs=0.01)

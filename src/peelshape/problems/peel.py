@@ -65,10 +65,9 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+import warnings
 from dataclasses import fields
 from typing import NamedTuple
-
-import warnings
 
 import numpy as np
 from pymoo.core.problem import Problem
@@ -251,7 +250,10 @@ def peel_design(job):
         return record
     energies = (result.external_work, result.max_internal_energy, result.contact_energy)
     if result.status != "detached" or not all(math.isfinite(e) and e > 0 for e in energies):
-        return _not_detached(result.u_detach, result.max_peel_force, result.n_newton)
+        record = _not_detached(result.u_detach, result.max_peel_force, result.n_newton)
+        if job.gradients:           # its cost counts too
+            record["seconds"] = tuple(float(t) for t in result.seconds)
+        return record
     record = {"status": STATUS_DETACHED, "Pi_ext": float(energies[0]),
               "Pi_int_max": float(energies[1]), "Pi_c": float(energies[2]),
               "u_inf": float(result.u_detach), "P_max": float(result.max_peel_force),
