@@ -131,3 +131,30 @@ def test_stopping_ends_every_nlopt_thread(problem):
     minimize(problem, alg, seed=0)
     alive = [t for t in threading.enumerate() if t.name.startswith("peelshape-nlopt")]
     assert not alive
+
+
+def test_a_start_restarts_from_its_best_design_within_its_budget(problem):
+    """SLSQP with a loose xtol ends early (22 of 40 evaluations here); with restarts a fresh
+    nlopt continues from its best design (2 restarts, 40 evaluations in all, Psi 2.533 ->
+    2.517), the budget counted over all segments."""
+    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 40, "xtol_rel": 3e-2}
+    plain = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
+    again = minimize(problem, make_algorithm("slsqp", problem, {**opts, "restarts": 3}),
+                     seed=0).algorithm
+    a, b = plain.kkt_report()[0], again.kkt_report()[0]
+    assert b["evaluations"] <= 40 and b["restarts"] <= 3
+    assert b["best_cost"] <= a["best_cost"]
+    assert a["evaluations"] < 40 and a["outcome"] == "xtol reached"
+    assert b["restarts"] >= 1 and b["evaluations"] > a["evaluations"]
+    assert b["best_cost"] < a["best_cost"]
+
+
+def test_a_stalled_segment_is_stopped_and_restarted_from_its_best(problem):
+    """stall = 8: a segment whose best has not improved for 8 evaluations is stopped
+    ("stalled") and a fresh nlopt continues from its best, within the budget."""
+    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 60, "restarts": 4,
+            "stall": 8}
+    alg = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
+    r = alg.kkt_report()[0]
+    assert r["evaluations"] <= 60 and "stalled" in r["earlier_outcomes"] + [r["outcome"]]
+    assert r["best_cost"] < r["initial_cost"]

@@ -227,6 +227,10 @@ RESUME_CONFIGS = {
     # nlopt in its threads: the resumed run replays the journal (checked point by point)
     "slsqp": ("optimize", "kind: optimize\nalgorithm: {name: slsqp, options: {n_starts: 4}}\n"
                           "generations: 3\n"),
+    # a stalled segment stopped and restarted: the replay must stop where the run stopped
+    "slsqp_restarts": ("optimize", "kind: optimize\nalgorithm: {name: slsqp, options: "
+                                   "{n_starts: 2, restarts: 2, stall: 1}}\ngenerations: 3\n"
+                                   "quick: {algorithm: {options: {max_evaluations: 4}}}\n"),
     "hybrid": ("optimize", "kind: optimize\nalgorithm: {name: hybrid, options: {n_polish: 2}}"
                            "\ngenerations: 4\n"),
 }

@@ -78,16 +78,21 @@ class _TrialEvaluator(Evaluator):
 class _Start:
     """One local optimisation: its nlopt thread, its journal of answers, its outcome."""
 
-    def __init__(self, index, x0, z0):
+    def __init__(self, index, x0, z0, restarts=0):
         self.index = index
         self.x0 = np.array(x0, dtype=float)
-        self.z0 = np.array(z0, dtype=float)
-        self.journal = []          # (z, f, g) in the order nlopt asked
+        self.z0 = np.array(z0, dtype=float)   # where the current nlopt segment started
+        self.journal = []          # (z, f, g) in the order the current segment's nlopt asked
+        self.restarts_left = int(restarts)
+        self.n_before = 0          # evaluations of the earlier segments
+        self.outcomes = []         # nlopt's outcome of each earlier segment
         self.pending = None        # the point asked for and not answered yet
         self.done = False
         self.outcome = None        # {"code", "result", "message"}
-        self.best = None           # (f, z, journal index) of the best good answer
+        self.best = None           # (f, z, evaluation index, segment) of the best answer
+        self.best_gradient = None
         self.n_failed = 0
+        self.stopped = False       # the last answer stopped the segment (a stall)
         self.initial = None        # the start's own cost (None if its peel failed)
         self._thread = self._ask = self._tell = None
 
@@ -113,6 +118,8 @@ class _Start:
                 if not np.array_equal(zj, z):
                     raise RuntimeError(f"start {self.index}: the replay diverged at answer {k} "
                                        "(nlopt asked for another point than the journalled one)")
+                if k == len(self.journal) - 1 and self.stopped:
+                    raise nlopt.ForcedStop("stalled")      # as the original run was stopped
             else:
                 self._ask.put(("eval", np.array(z, dtype=float)))
                 reply = self._tell.get()
@@ -128,7 +135,7 @@ class _Start:
         cons = cfg["constraints"]
         if cons is not None:
             opt.add_inequality_mconstraint(cons, np.zeros(cfg["n_constr"]))
-        opt.set_maxeval(int(cfg["max_evaluations"]))
+        opt.set_maxeval(int(cfg["max_evaluations"]) - self.n_before)
         opt.set_xtol_rel(float(cfg["xtol_rel"]))
         opt.set_ftol_rel(float(cfg["ftol_rel"]))
         code, message = None, ""
@@ -160,10 +167,24 @@ class _Start:
             _, code, message = item
             self._thread.join()
             self._thread = None
-            self.done, self.pending = True, None
+            self.pending = None
             if code == "error":
                 raise RuntimeError(f"nlopt, start {self.index}: {message}")
             self.outcome = {"code": code, "result": _RESULTS.get(code, str(code))}
+            best_here = self.best is not None and self.best[3] == len(self.outcomes)
+            if self.stopped:
+                self.outcome = {"code": code, "result": "stalled"}
+            if (self.restarts_left > 0 and best_here and code != 5
+                    and self.n_before + len(self.journal) < cfg["max_evaluations"]):
+                # a fresh nlopt from the best design of this segment (SLSQP's quasi-Newton
+                # matrix and MMA's asymptotes start again), within the same budget
+                self.restarts_left -= 1
+                self.outcomes.append(self.outcome["result"])
+                self.n_before += len(self.journal)
+                self.z0, self.journal, self.outcome = self.best[1], [], None
+                self.stopped = False
+                return self.request(cfg)
+            self.done = True
             return None
         z = item[1]
         if resumed and not np.array_equal(z, self.pending):
@@ -172,16 +193,22 @@ class _Start:
         self.pending = z
         return z
 
-    def answer(self, f, g, feasible, failed=False):
+    def answer(self, f, g, feasible, failed=False, stall=0):
         z = self.pending
         self.journal.append((z, float(f), np.array(g, dtype=float)))
         self.pending = None
         if feasible and (self.best is None or f < self.best[0]):
-            self.best = (float(f), z, len(self.journal) - 1)
+            # (cost, z, evaluation index over all segments, segment)
+            self.best = (float(f), z, self.n_before + len(self.journal) - 1, len(self.outcomes))
+            self.best_gradient = np.array(g, dtype=float)
         self.n_failed += bool(failed)
-        if len(self.journal) == 1:
+        if len(self.journal) == 1 and self.n_before == 0:
             self.initial = None if failed else float(f)
-        self._tell.put((float(f), np.array(g, dtype=float)))
+        n = self.n_before + len(self.journal)
+        self.stopped = bool(stall and self.best is not None and n - 1 - self.best[2] >= stall
+                            and self.restarts_left > 0)
+        # a stalled segment is stopped (ForcedStop) after this answer, to restart from its best
+        self._tell.put(None if self.stopped else (float(f), np.array(g, dtype=float)))
 
     def stop(self, timeout=10.0):
         """End the nlopt thread (a callback waiting for an answer gets None: ForcedStop)."""
@@ -232,6 +259,12 @@ class GradientDescent(Algorithm):
     active_tol : float
         A constraint (normalised, G <= 0) or bound (scaled variable) within this of its limit
         counts as active in the KKT report.
+    restarts : int
+        When a start's nlopt ends before the budget (e.g. SLSQP's line search fails) having
+        improved, a fresh nlopt continues from its best design, at most this many times.
+    stall : int
+        With restarts left, a segment whose best has not improved for this many evaluations is
+        stopped (and restarted from its best); 0: never.
     constraint_margin : float
         nlopt sees the normalised constraints as ``G + margin <= 0``: a method whose iterates
         overshoot a nonlinear constraint slightly (SLSQP and the bilinear volume) still gives
@@ -243,7 +276,7 @@ class GradientDescent(Algorithm):
 
     def __init__(self, method="mma", starts=None, n_starts=1, max_evaluations=200,
                  xtol_rel=1e-6, ftol_rel=1e-9, failed_value=1e3, active_tol=1e-6,
-                 constraint_margin=1e-6, output=None, **kwargs):
+                 constraint_margin=1e-6, restarts=0, stall=0, output=None, **kwargs):
         if method not in METHODS:
             raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
         self.method = method
@@ -259,6 +292,8 @@ class GradientDescent(Algorithm):
         self.failed_value = _check_number("failed_value", failed_value, -np.inf)
         self.active_tol = _check_number("active_tol", active_tol, 0.0)
         self.constraint_margin = _check_number("constraint_margin", constraint_margin, 0.0)
+        self.restarts = _check_number("restarts", restarts, 0, integer=True)
+        self.stall = _check_number("stall", stall, 0, integer=True)
         # it ends when every start's nlopt has ended (pymoo's default would stop on a
         # stalled best cost); a study's generations still bound it
         kwargs.setdefault("termination", NoTermination())
@@ -327,7 +362,7 @@ class GradientDescent(Algorithm):
             X0 = self.starts
         X0 = np.asarray(X0, dtype=float)
         X = repair_designs(self.space, X0).X
-        self.runs = [_Start(k, X0[k], self._to_z(X[k])) for k in range(len(X))]
+        self.runs = [_Start(k, X0[k], self._to_z(X[k]), self.restarts) for k in range(len(X))]
         return self._collect()
 
     def _collect(self):
@@ -368,10 +403,11 @@ class GradientDescent(Algorithm):
         for j, k in enumerate(self._owners):
             if gs[j] == GRAD_EXACT and np.isfinite(F[j]):
                 # a best design must also keep the geometry (CV: the geometric columns)
-                self.runs[k].answer(F[j], dF[j] * span, feasible=bool(CV[j] <= 0))
+                self.runs[k].answer(F[j], dF[j] * span, feasible=bool(CV[j] <= 0),
+                                    stall=self.stall)
             else:
                 self.runs[k].answer(self.failed_value, np.zeros(len(span)), feasible=False,
-                                    failed=True)
+                                    failed=True, stall=self.stall)
         self.pop = infills if self.pop is None or not len(self.pop) else \
             Population.merge(self.pop, infills)
         # ask now (the points stay pending), so that the run ends with its last evaluation
@@ -395,15 +431,17 @@ class GradientDescent(Algorithm):
         for run in self.runs:
             label = (self.start_labels[run.index] if self.start_labels
                      else ("A.1 design" if self.starts is None else "given"))
-            row = {"start": run.index, "label": label, "evaluations": len(run.journal),
+            row = {"start": run.index, "label": label,
+                   "evaluations": run.n_before + len(run.journal),
                    "failed_evaluations": run.n_failed,
                    "outcome": None if run.outcome is None else run.outcome["result"],
+                   "restarts": len(run.outcomes), "earlier_outcomes": list(run.outcomes),
                    "initial_cost": run.initial,
                    "best_cost": None if run.best is None else run.best[0],
                    "best_evaluation": None if run.best is None else run.best[2] + 1}
             if run.best is not None:
-                f, z, i = run.best
-                row["kkt"] = kkt_check(self.space, self._to_x(z), run.journal[i][2],
+                f, z, i, _ = run.best
+                row["kkt"] = kkt_check(self.space, self._to_x(z), run.best_gradient,
                                        self._xu - self._xl, self.active_tol,
                                        self.constraint_margin)
             out.append(row)
@@ -630,7 +668,7 @@ class Hybrid(Algorithm):
         Its generations after the initial population.
     explore_options : dict or None
         Its options (registry names).
-    method, max_evaluations, xtol_rel, ftol_rel, failed_value :
+    method, max_evaluations, xtol_rel, ftol_rel, failed_value, restarts, stall :
         Of the polish (:class:`GradientDescent`).
     n_polish : int
         Starts of the polish.
@@ -640,7 +678,7 @@ class Hybrid(Algorithm):
 
     def __init__(self, explore="paper_ga", explore_generations=100, explore_options=None,
                  method="mma", n_polish=3, max_evaluations=200, xtol_rel=1e-6, ftol_rel=1e-9,
-                 failed_value=1e3, output=None, **kwargs):
+                 failed_value=1e3, restarts=0, stall=0, output=None, **kwargs):
         from peelshape.algorithms.registry import ALGORITHMS, problem_repairs
 
         if explore not in ALGORITHMS or explore in ("hybrid", *METHODS):
@@ -655,7 +693,8 @@ class Hybrid(Algorithm):
         self.n_polish = _check_number("n_polish", n_polish, 1, integer=True)
         self.polish_options = dict(method=method, max_evaluations=max_evaluations,
                                    xtol_rel=xtol_rel, ftol_rel=ftol_rel,
-                                   failed_value=failed_value)
+                                   failed_value=failed_value, restarts=restarts,
+                                   stall=stall)
         GradientDescent(**self.polish_options)       # checks the options
         kwargs.setdefault("termination", NoTermination())   # it ends with its polish
         super().__init__(output=SingleObjectiveOutput() if output is None else output,
