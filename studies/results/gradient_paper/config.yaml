@@ -1,0 +1,122 @@
+# peelshape study, resolved: every default filled in, every quantity converted.
+# Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
+# energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
+# source: studies/gradient_paper.yaml
+kind: family
+name: gradient_paper
+description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP from our GA''s optimum and
+  from a uniform strip, 200 evaluations per start.
+
+  '
+seed: 0
+generations: 210
+problem:
+  c_p: 1.0
+  c_c: 1.0
+  length: 200.0
+  contact_length: null
+  n_el_opt: 50
+  n_el_h: null
+  V_max: 600000.0
+  H_min: 8.0
+  H_max: 40.0
+  W_min: 5.0
+  W_max: 300.0
+  H_curv_max: 0.0625
+  W_curv_max: 0.4375
+  solver: {accuracy: null, du_max: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
+    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
+algorithm:
+  name: slsqp
+  options: {max_evaluations: 200}
+members:
+- name: cp0.1_cc0.1
+  problem: {c_p: 0.1, c_c: 0.1}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp0.1_cc0.1/best_design.csv
+    - uniform: [20, 150]
+- name: cp0.1_cc1
+  problem: {c_p: 0.1, c_c: 1.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp0.1_cc1/best_design.csv
+    - uniform: [20, 150]
+- name: cp0.1_cc10
+  problem: {c_p: 0.1, c_c: 10.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp0.1_cc10/best_design.csv
+    - uniform: [20, 150]
+- name: cp1_cc0.1
+  problem: {c_p: 1.0, c_c: 0.1}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp1_cc0.1/best_design.csv
+    - uniform: [20, 150]
+- name: cp1_cc1
+  problem: {c_p: 1.0, c_c: 1.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp1_cc1/best_design.csv
+    - uniform: [20, 150]
+- name: cp1_cc10
+  problem: {c_p: 1.0, c_c: 10.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp1_cc10/best_design.csv
+    - uniform: [20, 150]
+- name: cp10_cc0.1
+  problem: {c_p: 10.0, c_c: 0.1}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp10_cc0.1/best_design.csv
+    - uniform: [20, 150]
+- name: cp10_cc1
+  problem: {c_p: 10.0, c_c: 1.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp10_cc1/best_design.csv
+    - uniform: [20, 150]
+- name: cp10_cc10
+  problem: {c_p: 10.0, c_c: 10.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_3_weights/cp10_cc10/best_design.csv
+    - uniform: [20, 150]
+- name: V_4e5
+  problem: {V_max: 400000.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_4_volume/V_2_3/best_design.csv
+    - uniform: [20, 150]
+- name: V_9e5
+  problem: {V_max: 900000.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_4_volume/V_3_2/best_design.csv
+    - uniform: [20, 150]
+- name: Lc_0.25
+  problem: {contact_length: 50.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_5_contact/Lc_0.25/best_design.csv
+    - uniform: [20, 150]
+- name: Lc_0.75
+  problem: {contact_length: 150.0}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_5_contact/Lc_0.75/best_design.csv
+    - uniform: [20, 150]
+- name: n_el_opt_100
+  problem: {n_el_opt: 100}
+  algorithm_options:
+    starts:
+    - studies/results/paper_4_2_2/best_design.csv
+    - uniform: [20, 150]
+output:
+  compare_benchmark: null
+  snapshot_fractions: [0.0, 0.2, 0.4, 0.6, 0.8, 0.95]
+  refine_check: true
+  log_evaluations: false
+quick: {}
