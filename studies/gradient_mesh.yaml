@@ -2,9 +2,9 @@
 # SLSQP with exact gradients. Every member starts from the uniform strip 20 x 150 and from the
 # committed 4.2 GA optimum; the finer two also from the optimum of the next coarser member
 # (mesh continuation: carried over by a cubic spline, then repaired). 402 variables take SLSQP
-# longer: 500 evaluations per start there, and a start whose best has not improved for 40
-# evaluations restarts from it with a fresh SLSQP (without: 1.8148 after 500, above the
-# coarser members).
+# longer: 500 evaluations per start there, and a start whose SLSQP ends early restarts from its
+# best design with a fresh one (a stall criterion of 40 evaluations stopped SLSQP before its
+# first improvement at 402 variables: it ended at 1.8182).
 kind: family
 description: >
   Sect. 4.2 (c_p = c_c = 1) at n_el_opt = 50, 100, 200 by SLSQP from a uniform strip, from the
@@ -25,4 +25,4 @@ members:
   - {name: n_el_opt_200, problem: {n_el_opt: 200},
      algorithm_options: {starts: [{uniform: [20, 150]}, studies/results/paper_4_2/best_design.csv,
                                   {member: n_el_opt_100}], max_evaluations: 500,
-                         restarts: 5, stall: 40}}
+                         restarts: 5}}
