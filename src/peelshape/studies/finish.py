@@ -196,7 +196,7 @@ def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     _write_best_design(out, problem.design_space, X)
     res, psi, arrays, snaps = _repeel(spec, problem, best, c_p, c_c)
     summary = _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra)
-    summary.update(_cost_in_peels(algorithm, problem, X))
+    summary.update(_cost_in_peels(algorithm, problem))
     if spec.output.get("refine_check"):
         summary["refined"] = _refined_repeel(spec, problem, X, psi, c_p, c_c)
         _refined_check(spec, summary, progress)
@@ -317,7 +317,7 @@ def _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra
     }
 
 
-def _cost_in_peels(algorithm, problem, X):
+def _cost_in_peels(algorithm, problem):
     """``peel_equivalents`` (evaluations, each at most one peel, plus the value-and-gradient
     evaluations counted by their measured cost in peels) and, for gradient methods,
     ``gradient``: the count, the cost ratio (the run's own: wall time of peel plus

@@ -44,7 +44,6 @@ def run(cfg, out, context):
     return study
 
 
-
 def _earlier_members_resolved(mcfg, out, done):
     """A member's ``starts`` entries ``{member: NAME}`` as the path of that earlier member's
     ``best_design.csv`` (mesh continuation: e.g. a finer design mesh from a coarser optimum)."""
