@@ -158,3 +158,21 @@ def test_a_stalled_segment_is_stopped_and_restarted_from_its_best(problem):
     r = alg.kkt_report()[0]
     assert r["evaluations"] <= 60 and "stalled" in r["earlier_outcomes"] + [r["outcome"]]
     assert r["best_cost"] < r["initial_cost"]
+
+
+def test_projected_start_keeps_the_geometry_with_the_least_change():
+    """The SLSQP 4.2 optimum (on its curvature bounds) carried onto the 100-element design mesh
+    breaks them (by 59 %); the projection keeps them and changes the design less than the
+    repair does."""
+    from peelshape.algorithms.gradient import project_onto_constraints
+    from peelshape.operators.kernels import repair_designs
+
+    fine = DesignSpace(n_el_opt=100)
+    x = np.clip(resolve_starts(["studies/results/gradient_polish_4_2/best_design.csv"],
+                               fine)[0], fine.xl, fine.xu)
+    assert not fine.is_feasible(x)
+    y = project_onto_constraints(fine, x)
+    r = repair_designs(fine, x[None]).X[0]
+    span = fine.xu - fine.xl
+    assert fine.is_feasible(y)
+    assert np.linalg.norm((y - x) / span) < np.linalg.norm((r - x) / span)

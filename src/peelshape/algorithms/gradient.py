@@ -46,7 +46,7 @@ from pymoo.util.display.single import SingleObjectiveOutput
 from pymoo.util.optimum import filter_optimum
 
 __all__ = ["METHODS", "GradientDescent", "Hybrid", "StartDesigns", "kkt_check",
-           "resolve_starts"]
+           "project_onto_constraints", "resolve_starts"]
 
 #: Method name -> nlopt algorithm.
 METHODS = {"mma": "LD_MMA", "ccsaq": "LD_CCSAQ", "slsqp": "LD_SLSQP"}
@@ -265,6 +265,11 @@ class GradientDescent(Algorithm):
     stall : int
         With restarts left, a segment whose best has not improved for this many evaluations is
         stopped (and restarted from its best); 0: never.
+    project_starts : bool
+        A start that breaks volume or curvature is moved to the nearest design that keeps them
+        (:func:`project_onto_constraints`, no peel) instead of the repair's shrink: a design
+        carried over from a coarser mesh keeps its Psi (the 202-variable optimum on the
+        402-variable mesh: 1.8063 projected, 1.8183 repaired, 1.8060 before).
     constraint_margin : float
         nlopt sees the normalised constraints as ``G + margin <= 0``: a method whose iterates
         overshoot a nonlinear constraint slightly (SLSQP and the bilinear volume) still gives
@@ -276,7 +281,8 @@ class GradientDescent(Algorithm):
 
     def __init__(self, method="mma", starts=None, n_starts=1, max_evaluations=200,
                  xtol_rel=1e-6, ftol_rel=1e-9, failed_value=1e3, active_tol=1e-6,
-                 constraint_margin=1e-6, restarts=0, stall=0, output=None, **kwargs):
+                 constraint_margin=1e-6, restarts=0, stall=0, project_starts=False,
+                 output=None, **kwargs):
         if method not in METHODS:
             raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
         self.method = method
@@ -294,6 +300,9 @@ class GradientDescent(Algorithm):
         self.constraint_margin = _check_number("constraint_margin", constraint_margin, 0.0)
         self.restarts = _check_number("restarts", restarts, 0, integer=True)
         self.stall = _check_number("stall", stall, 0, integer=True)
+        if not isinstance(project_starts, bool):
+            raise ValueError(f"project_starts must be true or false, got {project_starts!r}")
+        self.project_starts = project_starts
         # it ends when every start's nlopt has ended (pymoo's default would stop on a
         # stalled best cost); a study's generations still bound it
         kwargs.setdefault("termination", NoTermination())
@@ -362,6 +371,11 @@ class GradientDescent(Algorithm):
             X0 = self.starts
         X0 = np.asarray(X0, dtype=float)
         X = repair_designs(self.space, X0).X
+        if self.project_starts:
+            for k in np.flatnonzero(~self.space.is_feasible(X0)):
+                Xp = project_onto_constraints(self.space, X0[k], self.constraint_margin)
+                if Xp is not None:
+                    X[k] = Xp
         self.runs = [_Start(k, X0[k], self._to_z(X[k]), self.restarts) for k in range(len(X))]
         return self._collect()
 
@@ -454,6 +468,24 @@ class GradientDescent(Algorithm):
         if not best:
             return None
         return self._to_x(min(best, key=lambda b: b[0])[1])
+
+
+def project_onto_constraints(space, x, margin=1e-6, max_iter=100):
+    """The design nearest ``x`` (in the box-scaled variables) that keeps box, curvature
+    (linear pairs) and volume, by SLSQP on that purely geometric problem (no peel); None if
+    it ends infeasible (the caller keeps the repair's design)."""
+    from scipy.optimize import minimize as sp_minimize
+
+    span = space.xu - space.xl
+    x0 = np.clip(np.asarray(x, dtype=float), space.xl, space.xu)
+    cons = {"type": "ineq", "fun": lambda y: -(space.constraint_values_pairs(y) + margin),
+            "jac": lambda y: -space.constraint_jacobian_pairs(y)}
+    res = sp_minimize(lambda y: float(np.sum(((y - x0) / span) ** 2)), x0,
+                      jac=lambda y: 2.0 * (y - x0) / span**2, method="SLSQP",
+                      bounds=list(zip(space.xl, space.xu)), constraints=[cons],
+                      options={"maxiter": max_iter, "ftol": 1e-14})
+    y = np.clip(res.x, space.xl, space.xu)
+    return y if space.is_feasible(y) else None
 
 
 def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):

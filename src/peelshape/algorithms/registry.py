@@ -173,7 +173,8 @@ def _gradient(method):
         return GradientDescent(method=method, starts=starts, n_starts=o["n_starts"],
                                max_evaluations=o["max_evaluations"], xtol_rel=o["xtol_rel"],
                                ftol_rel=o["ftol_rel"], failed_value=o["failed_value"],
-                               restarts=o["restarts"], stall=o["stall"])
+                               restarts=o["restarts"], stall=o["stall"],
+                               project_starts=o["project_starts"])
     return build
 
 
@@ -225,7 +226,8 @@ ALGORITHMS = {
                        "eliminate_duplicates": True, **_SAMPLING}, "any"),
     "nsga3": AlgorithmEntry(_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
                        **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
-    **{name: AlgorithmEntry(_gradient(name), {"starts": None, "n_starts": 1, **_GRADIENT},
+    **{name: AlgorithmEntry(_gradient(name), {"starts": None, "n_starts": 1,
+                                              "project_starts": False, **_GRADIENT},
                             "single") for name in METHODS},
     "hybrid": AlgorithmEntry(_hybrid, {"explore": "paper_ga", "explore_generations": 100,
                                        "explore_options": {}, "method": "mma", "n_polish": 3,
