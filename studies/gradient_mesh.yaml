@@ -1,8 +1,9 @@
 # The Sect. 4.2 problem on three design meshes (102, 202, 402 variables; n_el_h = 4 n_el_opt),
 # SLSQP with exact gradients. Every member starts from the uniform strip 20 x 150 and from the
 # committed 4.2 GA optimum; the finer two also from the optimum of the next coarser member
-# (mesh continuation: carried over by a cubic spline, then projected onto the curvature and
-# volume bounds, project_starts; the repair's shrink would cost 0.7 %). 402 variables take SLSQP
+# (mesh continuation: carried over by a cubic spline, then repaired; project_starts keeps the
+# carried Psi better, 1.8095 against 1.8197 at 202 variables, but SLSQP then stays at the kink
+# it inherits and ends at 1.8086, above the repaired start's 1.8060). 402 variables take SLSQP
 # longer: 500 evaluations per start there, and a start whose SLSQP ends early restarts from its
 # best design with a fresh one (a stall criterion of 40 evaluations stopped SLSQP before its
 # first improvement at 402 variables: it ended at 1.8182).
@@ -22,8 +23,8 @@ members:
   - {name: n_el_opt_50,  problem: {n_el_opt: 50}}
   - {name: n_el_opt_100, problem: {n_el_opt: 100},
      algorithm_options: {starts: [{uniform: [20, 150]}, studies/results/paper_4_2/best_design.csv,
-                                  {member: n_el_opt_50}], project_starts: true}}
+                                  {member: n_el_opt_50}]}}
   - {name: n_el_opt_200, problem: {n_el_opt: 200},
      algorithm_options: {starts: [{uniform: [20, 150]}, studies/results/paper_4_2/best_design.csv,
                                   {member: n_el_opt_100}], max_evaluations: 500,
-                         restarts: 5, project_starts: true}}
+                         restarts: 5}}
