@@ -26,6 +26,13 @@ def values(problem, X, keys):
     return out
 
 
+def central_difference(problem, key, v, h):
+    """``(key(X0 + h v) - key(X0 - h v)) / 2h`` of the problem's output ``key`` (F or G)."""
+    plus = values(problem, X0 + h * v, [key])[key][0]
+    minus = values(problem, X0 - h * v, [key])[key][0]
+    return (plus - minus) / (2 * h)
+
+
 @pytest.fixture(scope="module")
 def weighted():
     return WeightedPeelProblem(SPACE, c_p=1.0, c_c=0.5, n_el_h=40, solver_options=TIGHT,
@@ -50,9 +57,7 @@ def test_dF_against_central_differences(kind, weighted):
     h = 1e-3
     for _ in range(2):
         v = rng.standard_normal(problem.n_var)
-        fp = values(problem, X0 + h * v, ["F"])["F"][0]
-        fm = values(problem, X0 - h * v, ["F"])["F"][0]
-        fd = (fp - fm) / (2 * h)
+        fd = central_difference(problem, "F", v, h)
         g = out["dF"][0] @ v
         scale = np.abs(out["dF"][0] * v).sum(axis=1)
         assert np.all(np.abs(g - fd) <= 1e-4 * scale), (g, fd, scale)
@@ -66,9 +71,7 @@ def test_dG_is_the_exact_jacobian_of_the_geometric_columns(form):
     h = 1e-6
     for _ in range(3):
         v = rng.standard_normal(problem.n_var)
-        Gp = values(problem, X0 + h * v, ["G"])["G"][0]
-        Gm = values(problem, X0 - h * v, ["G"])["G"][0]
-        fd = (Gp - Gm) / (2 * h)
+        fd = central_difference(problem, "G", v, h)
         np.testing.assert_allclose(out["dG"][0] @ v, fd, atol=1e-8)
     assert np.all(out["dG"][0, -1] == 0.0)          # the peel column
 

@@ -34,8 +34,6 @@ global generator seeded from the run's Generator and restored afterwards.
 from __future__ import annotations
 
 import contextlib
-import math
-import numbers
 
 import numpy as np
 from pymoo.core.algorithm import Algorithm
@@ -43,6 +41,7 @@ from pymoo.core.population import Population
 from pymoo.util.display.single import SingleObjectiveOutput
 from pymoo.util.optimum import filter_optimum
 
+from peelshape.algorithms.options import check_number
 from peelshape.operators.kernels import DEFAULT_FILTER_HALF_WIDTH, DEFAULT_MAX_TRIES
 from peelshape.operators.pymoo_ops import PaperSampling
 
@@ -89,22 +88,6 @@ def require_repair(problem):
             "repair=True)); the evaluated designs are then recorded in out['X_eval']")
 
 
-def _check(name, value, *, integer=False, low=None, allow_none=False):
-    if value is None and allow_none:
-        return None
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if integer:
-        ok = ok and isinstance(value, numbers.Integral)
-    if ok:
-        ok = math.isfinite(value) and (low is None or value >= low)
-    if not ok:
-        kind = "an integer" if integer else "a finite number"
-        bound = f" >= {low}" if low is not None else ""
-        extra = " or None" if allow_none else ""
-        raise ValueError(f"{name} must be {kind}{bound}{extra}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
 class CMAES(Algorithm):
     """CMA-ES (``cma`` ask / tell) with a resumable random state; see the module docstring.
 
@@ -142,12 +125,12 @@ class CMAES(Algorithm):
     def __init__(self, sigma=0.1, pop_size=None, restarts=0, n_x0=1,
                  filter_half_width=DEFAULT_FILTER_HALF_WIDTH, max_tries=DEFAULT_MAX_TRIES,
                  cma_options=None, output=None, **kwargs):
-        self.sigma = _check("sigma", sigma, low=0.0)
+        self.sigma = check_number("sigma", sigma, low=0.0)
         if self.sigma <= 0:
             raise ValueError(f"sigma must be > 0, got {sigma!r}")
-        self.pop_size = _check("pop_size", pop_size, integer=True, low=2, allow_none=True)
-        self.restarts = _check("restarts", restarts, integer=True, low=0)
-        self.n_x0 = _check("n_x0", n_x0, integer=True, low=1)
+        self.pop_size = check_number("pop_size", pop_size, integer=True, low=2, allow_none=True)
+        self.restarts = check_number("restarts", restarts, integer=True, low=0)
+        self.n_x0 = check_number("n_x0", n_x0, integer=True, low=1)
         cma_options = dict(cma_options or {})
         bad = sorted(set(cma_options) & set(self._RESERVED))
         if bad:

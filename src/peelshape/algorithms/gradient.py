@@ -45,6 +45,8 @@ from pymoo.core.population import Population
 from pymoo.util.display.single import SingleObjectiveOutput
 from pymoo.util.optimum import filter_optimum
 
+from peelshape.algorithms.options import check_number
+
 __all__ = ["METHODS", "GradientDescent", "Hybrid", "StartDesigns", "kkt_check",
            "project_onto_constraints", "resolve_starts"]
 
@@ -228,16 +230,6 @@ class _Start:
         self._thread = None
 
 
-def _check_number(name, value, low, integer=False):
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if integer:
-        ok = ok and isinstance(value, numbers.Integral)
-    if not (ok and math.isfinite(value) and value >= low):
-        kind = "an integer" if integer else "a finite number"
-        raise ValueError(f"{name} must be {kind} >= {low}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
 class GradientDescent(Algorithm):
     """Local gradient-based optimisation from one or more starts (module docstring).
 
@@ -290,16 +282,16 @@ class GradientDescent(Algorithm):
         self.starts = None if starts is None else np.atleast_2d(np.asarray(starts, float))
         self.start_labels = tuple(labels) if self.starts is not None and len(labels) == len(
             self.starts) else None
-        self.n_starts = _check_number("n_starts", n_starts, 1, integer=True)
-        self.max_evaluations = _check_number("max_evaluations", max_evaluations, 1,
-                                             integer=True)
-        self.xtol_rel = _check_number("xtol_rel", xtol_rel, 0.0)
-        self.ftol_rel = _check_number("ftol_rel", ftol_rel, 0.0)
-        self.failed_value = _check_number("failed_value", failed_value, -np.inf)
-        self.active_tol = _check_number("active_tol", active_tol, 0.0)
-        self.constraint_margin = _check_number("constraint_margin", constraint_margin, 0.0)
-        self.restarts = _check_number("restarts", restarts, 0, integer=True)
-        self.stall = _check_number("stall", stall, 0, integer=True)
+        self.n_starts = check_number("n_starts", n_starts, low=1, integer=True)
+        self.max_evaluations = check_number("max_evaluations", max_evaluations, low=1,
+                                            integer=True)
+        self.xtol_rel = check_number("xtol_rel", xtol_rel, low=0.0)
+        self.ftol_rel = check_number("ftol_rel", ftol_rel, low=0.0)
+        self.failed_value = check_number("failed_value", failed_value)
+        self.active_tol = check_number("active_tol", active_tol, low=0.0)
+        self.constraint_margin = check_number("constraint_margin", constraint_margin, low=0.0)
+        self.restarts = check_number("restarts", restarts, low=0, integer=True)
+        self.stall = check_number("stall", stall, low=0, integer=True)
         if not isinstance(project_starts, bool):
             raise ValueError(f"project_starts must be true or false, got {project_starts!r}")
         self.project_starts = project_starts
@@ -719,10 +711,10 @@ class Hybrid(Algorithm):
             raise ValueError(f"explore = {explore!r} needs a problem that repairs, the polish "
                              "one that does not: choose paper_ga, ga, de or pso")
         self.explore = explore
-        self.explore_generations = _check_number("explore_generations", explore_generations,
-                                                 0, integer=True)
+        self.explore_generations = check_number("explore_generations", explore_generations,
+                                                low=0, integer=True)
         self.explore_options = dict(explore_options or {})
-        self.n_polish = _check_number("n_polish", n_polish, 1, integer=True)
+        self.n_polish = check_number("n_polish", n_polish, low=1, integer=True)
         self.polish_options = dict(method=method, max_evaluations=max_evaluations,
                                    xtol_rel=xtol_rel, ftol_rel=ftol_rel,
                                    failed_value=failed_value, restarts=restarts,
@@ -812,8 +804,7 @@ class Hybrid(Algorithm):
         from peelshape.algorithms.registry import repair_counts
 
         if self.stage == "explore" or self.polish is None:
-            fallbacks, repaired, now = repair_counts(self.inner, off, totals)
-            return fallbacks, repaired, now
+            return repair_counts(self.inner, off, totals)
         return 0, 0, totals
 
     @property

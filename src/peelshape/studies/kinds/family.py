@@ -8,8 +8,8 @@ import time
 from ...provenance import provenance
 from .. import report
 from ..checkpoint import write_text_atomic
-from ..common import (SUMMARY_KEYS, UNITS, RunError, finished_study,
-                      machine_description, write_json)
+from ..common import (SUMMARY_KEYS, UNITS, finished_study, machine_description,
+                      write_json)
 from ..config import member_configs
 from ..loop import run_optimisation, spec_from
 
@@ -27,7 +27,7 @@ def run(cfg, out, context):
     t0 = time.perf_counter()
     members = []
     for name, mcfg in member_configs(cfg):
-        mcfg = _earlier_members_resolved(mcfg, out, [n for n, _ in members])
+        mcfg = _earlier_members_resolved(mcfg, out)
         spec = spec_from(mcfg, label=f"{cfg['name']}/{name}", source=source, quick=quick,
                           config=mcfg)
         members.append((name, run_optimisation(spec, out / name, context)))
@@ -44,22 +44,17 @@ def run(cfg, out, context):
     return study
 
 
-def _earlier_members_resolved(mcfg, out, done):
+def _earlier_members_resolved(mcfg, out):
     """A member's ``starts`` entries ``{member: NAME}`` as the path of that earlier member's
-    ``best_design.csv`` (mesh continuation: e.g. a finer design mesh from a coarser optimum)."""
+    ``best_design.csv`` (mesh continuation: e.g. a finer design mesh from a coarser optimum;
+    the loader has checked that NAME is an earlier member)."""
     opts = mcfg.get("algorithm", {}).get("options", {})
     starts = opts.get("starts")
     if not isinstance(starts, list) or not any(isinstance(e, dict) and "member" in e
                                                for e in starts):
         return mcfg
-    resolved = []
-    for e in starts:
-        if isinstance(e, dict) and "member" in e:
-            if e["member"] not in done:
-                raise RunError(f"[{mcfg['name']}] starts: member {e['member']!r} is not an "
-                               f"earlier member of the family (earlier: {done})")
-            e = str(out / e["member"] / "best_design.csv")
-        resolved.append(e)
+    resolved = [str(out / e["member"] / "best_design.csv")
+                if isinstance(e, dict) and "member" in e else e for e in starts]
     mcfg = {**mcfg, "algorithm": {**mcfg["algorithm"],
                                   "options": {**opts, "starts": resolved}}}
     return mcfg
