@@ -44,6 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
            "max_peel_force")
 STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
+#: Steps of the differences of the located values (smooth to round-off: one step smaller).
+LOCATED_STEPS = STEPS + (1e-6,)
 #: Outputs also checked against differences of their located values (the final fold and the
 #: maxima located to round-off by the sensitivity code, peels at the gradient accuracy).
 LOCATED = ("external_work", "max_internal_energy", "u_detach", "max_peel_force")
@@ -86,51 +88,92 @@ def setup_of(d, accuracy):
                      ).with_options(accuracy=accuracy, **PEEL_OPTIONS)
 
 
-def check(d, n_dir, rng, grad_accuracy=1e-3, fd_accuracy=1e-7, steps=STEPS):
+def structure(info):
+    """What a peel's located values are made of: the number of refined folds and, per
+    maximum, the kind and lift of the located one (the largest candidate)."""
+    out = {"folds": len(info["folds"])}
+    for k in ("max_internal_energy", "max_peel_force"):
+        value, kind, lift = info[f"{k}_candidates"][0]
+        out[k] = (kind, lift)
+    return out
+
+
+def crosses(base, plus, minus, output):
+    """Whether the peels at ``d +- h v`` lie on another piece of the path than the design's
+    (their difference is then no derivative): a snap more or less (another sheet of the path,
+    e.g. a partial snap that a step passes over), or, for a maximum, another kind or another
+    hump (the located maximiser moves on one side only; two humps of nearly equal height)."""
+    if output == "contact_energy":
+        return False
+    if plus["folds"] != base["folds"] or minus["folds"] != base["folds"]:
+        return True
+    if output in ("max_internal_energy", "max_peel_force"):
+        (k0, u0), (kp, up), (km, um) = base[output], plus[output], minus[output]
+        if kp != k0 or km != k0:
+            return True
+        return abs(up + um - 2.0 * u0) > max(0.25 * abs(up - um), 1e-9 * max(abs(u0), 1.0))
+    return False
+
+
+def check(d, n_dir, rng, grad_accuracy=1e-3, fd_accuracy=1e-7, steps=STEPS,
+          located_steps=LOCATED_STEPS):
     # a step whose +- peels do not both detach (e.g. the step budget at a tight accuracy) gives
-    # no difference: it is left out and said
+    # no difference: it is left out and said; a step whose +- peels cross a change of the
+    # path's pieces (``crosses``) is left out and counted
     """Directional checks of one design.
 
     Returns
     -------
-    (result, rows) : the PeelResult with sensitivities, and per output a list over the
-        directions of ``(g.v, {h: fd})``.
+    (result, rows, located, crossed) : the PeelResult with sensitivities; per output a list
+        over the directions of ``(g.v, {h: fd}, sum_i |g_i v_i|)`` for the differences of peels
+        and of the located values; per output the number of (direction, step) pairs left out
+        because they cross a change of the path's pieces.
     """
     s = setup_of(d, grad_accuracy)
     res = simulate(s, sensitivities=True)
     if not res.detached:
         raise RuntimeError(f"design does not detach: {res.reason}")
     object.__setattr__(res, "info", path_info(s))
+    base = structure(res.info)
     rows = {k: [] for k in OUTPUTS}
     located = {k: [] for k in LOCATED}
+    crossed = {k: 0 for k in OUTPUTS}
     for _ in range(n_dir):
         v = d * rng.standard_normal(d.size)
         fds = {k: {} for k in OUTPUTS}
         fdl = {k: {} for k in LOCATED}
-        for h in steps:
-            rp = simulate(setup_of(d + h * v, fd_accuracy))
-            rm = simulate(setup_of(d - h * v, fd_accuracy))
-            if not (rp.detached and rm.detached):
-                print(f"    (FD peels at h = {h:g}, accuracy {fd_accuracy:g}: "
-                      f"{rp.reason if not rp.detached else rm.reason}; step left out)")
-            else:
-                for k in OUTPUTS:
-                    fds[k][h] = (getattr(rp, k) - getattr(rm, k)) / (2 * h)
+        for h in sorted(set(steps) | set(located_steps), reverse=True):
             try:
-                ip = path_info(setup_of(d + h * v, grad_accuracy))["located"]
-                im = path_info(setup_of(d - h * v, grad_accuracy))["located"]
+                ip = path_info(setup_of(d + h * v, grad_accuracy))
+                im = path_info(setup_of(d - h * v, grad_accuracy))
             except (RuntimeError, NotImplementedError) as e:
                 print(f"    (located values at h = {h:g}: {e})")
-                continue
-            for k in LOCATED:
-                fdl[k][h] = (ip[k] - im[k]) / (2 * h)
+                ip = im = None
+            cross = {k: ip is not None and crosses(base, structure(ip), structure(im), k)
+                     for k in OUTPUTS}
+            for k in OUTPUTS:
+                crossed[k] += cross[k]
+            if h in steps:
+                rp = simulate(setup_of(d + h * v, fd_accuracy))
+                rm = simulate(setup_of(d - h * v, fd_accuracy))
+                if not (rp.detached and rm.detached):
+                    print(f"    (FD peels at h = {h:g}, accuracy {fd_accuracy:g}: "
+                          f"{rp.reason if not rp.detached else rm.reason}; step left out)")
+                else:
+                    for k in OUTPUTS:
+                        if not cross[k]:
+                            fds[k][h] = (getattr(rp, k) - getattr(rm, k)) / (2 * h)
+            if ip is not None and h in located_steps:
+                for k in LOCATED:
+                    if not cross[k]:
+                        fdl[k][h] = (ip["located"][k] - im["located"][k]) / (2 * h)
         for k in OUTPUTS:
             g = res.sensitivities[k]
             rows[k].append((float(g @ v), fds[k], float(np.abs(g * v).sum())))
         for k in LOCATED:
             g = res.sensitivities[k]
             located[k].append((float(g @ v), fdl[k], float(np.abs(g * v).sum())))
-    return res, rows, located
+    return res, rows, located, crossed
 
 
 def path_info(setup):
@@ -156,6 +199,19 @@ def best_errors(rows):
         h = min(errs, key=errs.get)
         out.append((h, errs[h], errs, abs(g - fds[h]) / max(scale, 1e-300)))
     return out
+
+
+def summarise(be):
+    """``(worst error, worst scaled error, sweep of the worst direction, steps chosen)`` over
+    the directions with at least one step (the others: every step crossed a change of the
+    path's pieces or failed, shown as ``-`` in the steps chosen)."""
+    ok = [e for e in be if e[2]]
+    if not ok:
+        return float("nan"), float("nan"), "no step", ",".join("-" for _ in be)
+    i = int(np.argmax([e[1] for e in ok]))
+    sweep = "  ".join(f"{h:g}:{e:.1e}" for h, e in ok[i][2].items())
+    hs = ",".join(f"{e[0]:g}" if e[2] else "-" for e in be)
+    return ok[i][1], max(e[3] for e in ok), sweep, hs
 
 
 def cost(d, repeat=7):
@@ -206,30 +262,28 @@ def main(argv=None):
     worst_all, worst_loc = {}, {}
     for name, d in ds.items():
         t = time.perf_counter()
-        res, rows, located = check(d, args.directions, rng, args.grad_accuracy,
-                                   args.fd_accuracy)
+        res, rows, located, crossed = check(d, args.directions, rng, args.grad_accuracy,
+                                            args.fd_accuracy)
         cands = res.info["max_internal_energy_candidates"]
         gap = (f", next local max of Pi_int {(cands[0][0] - cands[1][0]) / cands[0][0]:.1e} "
                f"lower" if len(cands) > 1 else "")
         info = (f"u_inf {res.u_detach:.4f}, {res.n_snaps} snaps, Pi_int^max {res.info['max_internal_energy']}"
                 f"{gap}; {time.perf_counter() - t:.0f} s")
         print(f"{name}  ({info})")
+        n_pairs = args.directions * len(set(STEPS) | set(LOCATED_STEPS))
         for k in OUTPUTS:
             be = best_errors(rows[k])
-            i = int(np.argmax([e for _, e, _, _ in be]))
-            worst = be[i][1]
-            worst_all[(name, k)] = (worst, max(s for _, _, _, s in be))
-            sweep = "  ".join(f"{h:g}:{e:.1e}" for h, e in be[i][2].items())
-            hs = ",".join(f"{h:g}" for h, _, _, _ in be)
-            print(f"  {k:20s} worst {worst:8.2e} (scaled {worst_all[(name, k)][1]:8.2e})  "
-                  f"[{hs}]   sweep {sweep}")
+            worst, scaled, sweep, hs = summarise(be)
+            worst_all[(name, k)] = (worst, scaled)
+            print(f"  {k:20s} worst {worst:8.2e} (scaled {scaled:8.2e})  [{hs}]   sweep {sweep}"
+                  + (f"   ({crossed[k]} of {n_pairs} direction-steps cross a change of the "
+                     f"path's pieces: left out)" if crossed[k] else ""))
         for k in LOCATED:
             be = best_errors(located[k])
-            i = int(np.argmax([e for _, e, _, _ in be]))
-            worst_loc[(name, k)] = (be[i][1], max(s for _, _, _, s in be))
-            sweep = "  ".join(f"{h:g}:{e:.1e}" for h, e in be[i][2].items())
-            print(f"  {k + ' (located)':30s} worst {be[i][1]:8.2e} (scaled "
-                  f"{worst_loc[(name, k)][1]:8.2e})   sweep {sweep}")
+            worst, scaled, sweep, _ = summarise(be)
+            worst_loc[(name, k)] = (worst, scaled)
+            print(f"  {k + ' (located)':30s} worst {worst:8.2e} (scaled {scaled:8.2e})   "
+                  f"sweep {sweep}")
     print("\nsummary: worst relative error per design at the best FD step, relative to |fd| "
           "(and to sum_i |g_i v_i|)")
     short = {"external_work": "Pi_ext", "max_internal_energy": "Pi_int^max",

@@ -347,22 +347,19 @@ def test_a_maximum_at_the_fold_takes_the_fold_state_derivative():
 
 @pytest.mark.slow
 def test_gradient_check_table():
-    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (about 4 min)."""
+    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (1e-6 for the located
+    values), steps that cross a change of the path's pieces left out (about 6 min)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import gradient_check as gc
 
     rng = np.random.default_rng(1)
     for name, d in gc.designs().items():
-        res, rows, located = gc.check(d, 5, rng)
+        res, rows, located, crossed = gc.check(d, 5, rng)
         for k in ("external_work", "u_detach", "max_peel_force"):
-            worst = max(e for _, e, _, _ in gc.best_errors(rows[k]))
+            worst = gc.summarise(gc.best_errors(rows[k]))[0]
             assert worst <= 1e-3, (name, k, worst)
         for k in gc.LOCATED:
-            if k == "max_internal_energy" and name == "benchmark V/IV":
-                continue        # two maxima 3.3e-6 apart: a kink, crossed by every step
-            if k == "external_work" and res.n_snaps:
-                continue        # partial snaps are not located
-            worst = max(e for _, e, _, _ in gc.best_errors(located[k]))
+            worst = gc.summarise(gc.best_errors(located[k]))[0]
             assert worst <= 1e-4, (name, k, worst)
 
 

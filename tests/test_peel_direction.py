@@ -305,3 +305,71 @@ def test_stiction_design_partials_at_a_state(point):
         (Ep, Rp), (Em, Rm) = energy_and_phiR(D_SMOOTH + h * v), energy_and_phiR(D_SMOOTH - h * v)
         assert abs(gE @ v - (Ep - Em) / (2 * h)) <= 1e-7 * np.abs(gE * v).sum()
         assert abs(gR @ v - (Rp - Rm) / (2 * h)) <= 1e-7 * np.abs(gR * v).sum()
+
+
+def _bench_peel(h, w, accuracy):
+    """A benchmark shape on the 50-element design mesh peeled at 90 degrees with stiction:
+    ``(setup, model, Pc, record, PathContext)``."""
+    from peelshape.solve.driver import run_peel
+    from peelshape.solve.sensitivity import PathContext
+    from peelshape.simulate import contact_energy
+
+    def setup(d):
+        return PeelSetup(Strip(tuple(d[:51]), tuple(d[51:]), 200.0)).with_options(
+            accuracy=accuracy, peel_angle=90.0, tangential="stiction")
+
+    _, H, W, _ = benchmark_shape(h, w, n_el_design=50)
+    d = np.concatenate([H, W])
+
+    def peel(d):
+        s = setup(d)
+        model = build_model(s)
+        Pc = contact_energy(s, model)
+        rec = run_peel(model, s.solver, Pc, keep_states=True)
+        return s, model, Pc, rec, PathContext.of(model, d[:51], d[51:])
+    return d, setup, peel
+
+
+def _located(peel, d):
+    from peelshape.simulate import contact_energy_design_gradient
+    from peelshape.solve.sensitivity import path_sensitivities
+    s, model, Pc, rec, ctx = peel(d)
+    return path_sensitivities(ctx, rec, contact_energy_design_gradient(s, model),
+                              s.solver.detach_fraction, Pc)
+
+
+def test_a_partial_snap_that_releases_almost_nothing_keeps_its_location_term():
+    """Benchmark IV/II at 90 degrees with stiction, accuracy 1e-5: a partial snap at u = 60.424
+    releases 3.4e-7 (1.3e-9 Pi_c) but drops the force by 4.5e-3 (1.2e-3 of its maximum); its
+    location term (P_before - P_after) du_s/dd is 4e-3 of dPi_ext/dd. Against central
+    differences of the located Pi_ext (h = 1e-5): observed 2e-9 relative; tolerance 1e-6
+    (treating the snap as spurious for its small release: 4.6e-3)."""
+    d, setup, peel = _bench_peel("IV", "II", 1e-5)
+    g, info = _located(peel, d)
+    v = d * np.random.default_rng(1).standard_normal(d.size)
+    h = 1e-5
+    lp = _located(peel, d + h * v)[1]["located"]["external_work"]
+    lm = _located(peel, d - h * v)[1]["located"]["external_work"]
+    fd = (lp - lm) / (2 * h)
+    assert abs(g["external_work"] @ v - fd) <= 1e-6 * abs(fd)
+    assert len(info["folds"]) == 2 and info["spurious_snaps"] == 0
+
+
+def test_the_located_maximum_is_the_largest_of_the_humps_between_the_samples():
+    """With stiction Pi_int(u) wiggles on the scale of the adhesion points along a flat top:
+    benchmark II/III at 90 degrees, accuracy 1e-3, has two humps 6.8e-6 (3.4e-8 Pi_int) apart
+    in height; the samples show the lower one as their local maximum. The located maximum
+    (sampled maxima and the humps their slopes reveal) against a scan of 400 equilibria over
+    the four sampled intervals around the sampled maximum: observed 3.9e-11 above the scan's
+    best (the refined sampled maximum alone: 3.4e-8 below); tolerance 1e-9 below."""
+    from peelshape.solve.sensitivity import equilibrium_at
+    d, setup, peel = _bench_peel("II", "III", 1e-3)
+    s, model, Pc, rec, ctx = peel(d)
+    located = _located(peel, d)[1]["located"]["max_internal_energy"]
+    k = int(np.argmax(rec.internal_energy))
+    q, best = rec.states[k - 2], -np.inf
+    for u in np.linspace(rec.u[k - 2], rec.u[k + 2], 400):
+        q, _, _ = equilibrium_at(ctx, q, u)
+        best = max(best, ctx.assemble(q, False)[2])
+    assert located >= best - 1e-9 * best
+    assert located <= best + 1e-7 * best

@@ -20,10 +20,14 @@ Terms
   ``du_f/dd = -(phi^T dR/dd) / (phi^T b)``, ``K_ff phi = 0``; the landing state moves with the
   fold: ``- P_land du_f/dd``.  Together: each partial snap adds
   ``(P_before - P_after) du_s/dd``, the final fold ``P_f du_f/dd``;
-- snaps without a limit point get the envelope terms only: those that release no energy
-  (``released < SPURIOUS_SNAP * Pi_c``: a Newton failure next to a fold whose relaxation lands
-  on the next micro-fold's sheet, see below; at accuracy 1e-7 the driver counts 10-30 of them
-  within 1e-5 in u of the final fold; location weight ``P_before - P_after`` ~ 0), and those
+- snaps without a limit point get the envelope terms only: those that release no energy and
+  drop no force (``released < SPURIOUS_SNAP * Pi_c`` and ``|P_before - P_after| <
+  SPURIOUS_JUMP * max P``: a Newton failure next to a fold whose relaxation lands on the next
+  micro-fold's sheet, see below; at accuracy 1e-7 the driver counts 10-30 of them within 1e-5
+  in u of the final fold, 18 on the reference strip dropping 8.7e-7 max P together; their
+  location weight ``P_before - P_after`` ~ 0; a snap releasing 1.3e-9 Pi_c can drop the force
+  by 1.2e-3 max P: benchmark IV/II at 90 degrees with stiction, accuracy 1e-5, whose location
+  term is 4e-3 of dPi_ext and which the released energy alone called spurious), and those
   whose branch has no fold within their bracket (a Newton failure of coarse steps on a branch
   that goes on, its relaxation landing back on it: a perturbed A.1 design at accuracy 1e-3
   has two, releasing 2e-4 and 4e-4, that are absent at accuracy 1e-7).
@@ -107,8 +111,12 @@ from ..fem import sensitivity as fs
 from .driver import _factor, _subst, end_dofs
 
 PRESCRIBED = fs.PRESCRIBED
-#: A snap releasing less than this times Pi_c is spurious (lands back on its branch).
+#: A snap releasing less than this times Pi_c, and whose force drops by less than
+#: SPURIOUS_JUMP times the largest peel force, is spurious (lands back on its branch).
 SPURIOUS_SNAP = 1e-8
+#: See SPURIOUS_SNAP: the weight of a snap's location term is its force drop, which stays
+#: finite as the energy released (~ drop x the hysteresis width) vanishes.
+SPURIOUS_JUMP = 1e-6
 #: Snaps this close in u (times max(u, 1)) are one (:func:`snap_clusters`).
 SNAP_CLUSTER = 1e-4
 #: A snap releasing at least this times Pi_c must have a fold: if none is located the
@@ -437,6 +445,112 @@ def refine_interior_maximum(ctx, us, Qs, kind, u_vertex, curvature, max_iter=12)
         slope = (g_n - g) / (x_new - x)
         x, q, T, g = x_new, q_n, T_n, g_n
     return q, T, x
+
+
+def state_slope(ctx, q, kind, T=None):
+    """``dv/du`` along the branch at the equilibrium ``q``: ``(dPi_int/dq) . dq/du`` (``kind
+    = "int"``) or ``K[y_0, :] . dq/du`` (``"P"``); returns ``(slope, Tangent)``."""
+    if T is None:
+        T = ctx.assemble(q)[1]
+    v_q = ctx.beam_residual(q) if kind == "int" else T.column()
+    return float(v_q @ lift_tangent(T)), T
+
+
+def refine_bracketed_maximum(ctx, lo, hi, kind, max_iter=48):
+    """The maximiser of ``Pi_int`` or P on one branch between two equilibria whose slopes
+    bracket it (``dv/du > 0`` at ``lo``, ``< 0`` at ``hi``), located to round-off by
+    Illinois-weighted regula falsi on the slope (bisection when a step leaves the bracket).
+
+    Parameters
+    ----------
+    lo, hi : (u, q, slope)
+
+    Returns
+    -------
+    (q, T, u)
+    """
+    (u0, q0, g0), (u1, q1, g1) = lo, hi
+    side = 0
+    q, T, x = q0, None, u0
+    for _ in range(max_iter):
+        if u1 - u0 < 1e-10 * max(abs(u0), 1.0):
+            break
+        x = (u0 * g1 - u1 * g0) / (g1 - g0)
+        if not u0 < x < u1:
+            x = 0.5 * (u0 + u1)
+        w = (x - u0) / (u1 - u0)
+        q, _, T = equilibrium_at(ctx, (1.0 - w) * q0 + w * q1, x)
+        g, T = state_slope(ctx, q, kind, T)
+        if g == 0.0:
+            break
+        if g > 0.0:
+            u0, q0, g0 = x, q, g
+            if side == 1:
+                g1 *= 0.5
+            side = 1
+        else:
+            u1, q1, g1 = x, q, g
+            if side == -1:
+                g0 *= 0.5
+            side = -1
+    if T is None:
+        q, _, T = equilibrium_at(ctx, q, x)
+    return q, T, x
+
+
+def interior_maxima(ctx, u, Q, values, branch, keep, kind, floor):
+    """Every interior local maximum of ``Pi_int`` or P above ``floor`` on the sampled path,
+    each located to round-off: ``[(q, T, u), ...]``.
+
+    The slope ``dv/du`` at each sampled state above ``floor`` and at its neighbours on the
+    branch brackets the maxima between samples (a sign change + to -); where the slopes at
+    both ends of an interval agree in sign, the Hermite cubic through the two values and
+    slopes shows a hidden pair of extrema, and the slope between them decides (``Pi_int``
+    along a flat top can wiggle on the scale of the adhesion points' spacing: benchmark II/III
+    at 90 degrees with stiction has two humps 1.3e-6 Pi_int apart, 0.04 L0 apart in u, that
+    the samples of a peel at accuracy 1e-5 resolve or not depending on the design).
+    """
+    keepset = set(int(i) for i in keep)
+    top = [int(i) for i in keep if values[i] >= floor]
+    pairs = sorted({(a, b) for t in top for a, b in ((t - 1, t), (t, t + 1))
+                    if a in keepset and b in keepset and branch[a] == branch[b]})
+    slopes = {}
+
+    def slope(i):
+        if i not in slopes:
+            slopes[i] = state_slope(ctx, Q[i], kind)[0]
+        return slopes[i]
+
+    brackets = []
+    for a, b in pairs:
+        ga, gb = slope(a), slope(b)
+        if ga > 0.0 > gb:
+            brackets.append(((u[a], Q[a], ga), (u[b], Q[b], gb)))
+            continue
+        if (ga > 0.0) != (gb > 0.0):
+            continue                                   # a minimum between them
+        h = u[b] - u[a]
+        dv = (values[b] - values[a]) / h
+        c2 = (3.0 * dv - 2.0 * ga - gb) / h
+        c3 = (ga + gb - 2.0 * dv) / (h * h)
+        disc = c2 * c2 - 3.0 * c3 * ga
+        if c3 == 0.0 or disc <= 0.0:
+            continue
+        r = np.sort((-c2 + np.array([-1.0, 1.0]) * np.sqrt(disc)) / (3.0 * c3))
+        if not (0.0 < r[0] and r[1] < h):
+            continue
+        x = u[a] + 0.5 * (r[0] + r[1])                # where the cubic's slope has the other sign
+        w = (x - u[a]) / h
+        try:
+            q, _, T = equilibrium_at(ctx, (1.0 - w) * Q[a] + w * Q[b], x)
+        except RuntimeError:
+            continue
+        g = state_slope(ctx, q, kind, T)[0]
+        if ga > 0.0 and g < 0.0:
+            brackets.append(((u[a], Q[a], ga), (x, q, g)))
+        elif ga < 0.0 and g > 0.0:
+            brackets.append(((x, q, g), (u[b], Q[b], gb)))
+    return [refine_bracketed_maximum(ctx, lo, hi, kind) for lo, hi in brackets]
 
 
 def locate_crossing(ctx, q, u, level, max_iter=30):
@@ -771,7 +885,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     -------
     (gradients, info) : (dict, dict)
         ``gradients``: :data:`OUTPUTS` -> ndarray (n_var,); ``info``: the refined folds, the
-        cases met, the located maxima (``*_candidates``: value and kind of every local maximum
+        cases met, the located maxima (``*_candidates``: value, kind and lift of every local maximum
         considered) and ``located``: the values the gradients are exact derivatives of (the
         final fold and the maxima located to round-off).
     """
@@ -791,11 +905,13 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     snap_shift = 0.0
     starts = [i for i in range(1, n_rec) if br[i] != br[i - 1]]
     E = lambda q: sum(ctx.assemble(q, False)[2:])
+    P_top = float(np.max(np.abs(P[:n_rec])))
     for first, last, released in snap_clusters(starts, u, rec.snaps):
         i0, i1 = starts[first], starts[last]
         u_s = rec.snaps[first][0]
         fold = None
-        if released >= SPURIOUS_SNAP * contact_energy:
+        if (released >= SPURIOUS_SNAP * contact_energy
+                or abs(P[i0 - 1] - P[i1]) >= SPURIOUS_JUMP * P_top):
             try:        # a fold within the bracket [u_before, u_land] (and as far again)?
                 fold = refine_fold(ctx, Q[i0 - 1], u_s, u_limit=2.0 * u[i1] - u[i0 - 1])
             except RuntimeError as exc:
@@ -908,16 +1024,16 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                 c2 = 2.0 * (d12 - d01) / (uk[2] - uk[0])
                 if c2 < 0.0:
                     u_v = 0.5 * (uk[0] + uk[1]) - d01 / c2     # vertex of the parabola
-                    q, T, _ = refine_interior_maximum(ctx, uk, Q[[ki - 1, ki, ki + 1]], kind,
+                    q, T, x = refine_interior_maximum(ctx, uk, Q[[ki - 1, ki, ki + 1]], kind,
                                                       float(np.clip(u_v, uk[0], uk[2])), c2)
                     R = ctx.assemble(q, False)[0]
-                    found.append((state_value(q, R, kind), "interior",
+                    found.append((state_value(q, R, kind), "interior", x,
                                   lambda q=q, T=T: interior_gradient(q, T, kind)))
                     continue
             if ki in folds:
                 fold = folds[ki]
                 R = ctx.assemble(fold.q, False)[0]
-                found.append((state_value(fold.q, R, kind), "fold",
+                found.append((state_value(fold.q, R, kind), "fold", fold.u,
                               lambda fold=fold: fold_gradient(fold, kind)))
             elif gradual and ki == last:
                 q, T = q_c, T_c
@@ -929,15 +1045,24 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                             + float(v_q @ lift_tangent(T)) * g_u)
                 v_c = (float(ctx.assemble(q, False)[2]) if kind == "int"
                        else float(R_c[PRESCRIBED]))
-                found.append((v_c, "end (gradual)", end_gradient))
+                found.append((v_c, "end (gradual)", u_c, end_gradient))
             elif not inner:
                 raise NotImplementedError(
                     f"the maximum sits at state {ki} (u = {u[ki]:.6g}), a branch end that is "
                     f"not a fold (a landing state): no gradient for it")
+        if refine_maxima:
+            # ... and those between the samples that their slopes reveal (a maximum both find
+            # is kept as refined from the samples)
+            for q, T, x in interior_maxima(ctx, u, Q, values, br, keep, kind, best - close):
+                if not any(f[1] == "interior" and abs(f[2] - x) <= 1e-6 * max(abs(x), 1.0)
+                           for f in found):
+                    R = ctx.assemble(q, False)[0]
+                    found.append((state_value(q, R, kind), "interior", x,
+                                  lambda q=q, T=T: interior_gradient(q, T, kind)))
         found.sort(key=lambda f: -f[0])
-        value, where, grad = found[0]
+        value, where, _, grad = found[0]
         name = "max_internal_energy" if kind == "int" else "max_peel_force"
-        info[f"{name}_candidates"] = [(f[0], f[1]) for f in found]
+        info[f"{name}_candidates"] = [(f[0], f[1], f[2]) for f in found]
         info.setdefault("located", {})[name] = value
         return grad(), where
 
