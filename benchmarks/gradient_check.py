@@ -111,7 +111,9 @@ def crosses(base, plus, minus, output):
         (k0, u0), (kp, up), (km, um) = base[output], plus[output], minus[output]
         if kp != k0 or km != k0:
             return True
-        return abs(up + um - 2.0 * u0) > max(0.25 * abs(up - um), 1e-9 * max(abs(u0), 1.0))
+        # a hump switch moves the maximiser by the humps' spacing (0.03-0.3 L0 in u) on one
+        # side; a flat maximum's location is known to ~1e-6 only (its value to round-off)
+        return abs(up + um - 2.0 * u0) > max(0.25 * abs(up - um), 1e-4 * max(abs(u0), 1.0))
     return False
 
 

@@ -56,7 +56,14 @@ solve; for P, ``lambda = -dq/du``).  The maximiser is located to round-off
 (:func:`refine_interior_maximum`: ``dv/du = 0`` by Newton/secant steps in u, equilibrium
 solves), among every sampled local maximum within :data:`MAX_CANDIDATES` of the largest (the
 benchmark V/IV has two humps of Pi_int 3.3e-6 apart, which the default accuracy orders
-wrongly).  The alternative, the parabola's Lagrange weights at the vertex applied to the
+wrongly) and every maximum between the samples above that level that their slopes reveal
+(:func:`interior_maxima`: a slope sign change + to -, or a pair of extrema of the Hermite
+cubic through two samples' values and slopes; with stiction Pi_int wiggles along a flat top
+on the scale of the adhesion points: benchmark II/III at 90 degrees has two humps 3.4e-8 apart
+whose lower one the samples show, so that the located value jumped by 6e-7 with the design's
+sampling).  Humps that neither show are missed: with stiction at accuracy 1e-3 the benchmark
+IV/II at 90 degrees has 13 local maxima of Pi_int 0.32 L0 apart in u and the located maximum
+is 5.4e-5 below the largest of a scan of 600 equilibria (docs/model.md §9).  The alternative, the parabola's Lagrange weights at the vertex applied to the
 three sampled states' gradients (``refine_maxima=False``, the derivative of the driver's value
 at its fixed lifts), is off by 1.4e-2 (Pi_int) and 4e-2 (P) on the reference strip at accuracy
 1e-3: the gradient at fixed lift varies along the flat top faster than the value.  A maximum at
@@ -134,6 +141,9 @@ MAX_REORIENT = 8
 MAX_FOLD_STEP = 0.5
 #: Sampled local maxima within this fraction of the largest are located before one is chosen.
 MAX_CANDIDATES = 1e-3
+#: Where the Hermite cubic of two samples shows a hidden pair of extrema the slope is also
+#: evaluated at this many evenly spaced points between them (:func:`interior_maxima`).
+HIDDEN_SCAN = 7
 #: Outputs with a gradient (PeelResult attribute names).
 OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
            "max_peel_force")
@@ -500,12 +510,18 @@ def refine_bracketed_maximum(ctx, lo, hi, kind, max_iter=48):
 
 def interior_maxima(ctx, u, Q, values, branch, keep, kind, floor):
     """Every interior local maximum of ``Pi_int`` or P above ``floor`` on the sampled path,
-    each located to round-off: ``[(q, T, u), ...]``.
+    each located to round-off: ``([(q, T, u), ...], lost)``, ``lost`` the brackets whose
+    refinement lost the branch (left to the sampled maxima; ``info["*_lost"]`` of
+    :func:`path_sensitivities`).
 
     The slope ``dv/du`` at each sampled state above ``floor`` and at its neighbours on the
     branch brackets the maxima between samples (a sign change + to -); where the slopes at
     both ends of an interval agree in sign, the Hermite cubic through the two values and
-    slopes shows a hidden pair of extrema, and the slope between them decides (``Pi_int``
+    slopes shows a hidden pair of extrema, and the slopes at its extrema, between them and at
+    :data:`HIDDEN_SCAN` points of the interval bracket them (benchmark II/III at 90 degrees
+    with stiction: P has a hump 3.3e-7 above the samples' best between two samples whose
+    slopes are both positive, and the slope midway between the cubic's extrema is still
+    positive, 7e-6: the true minimum is there) (``Pi_int``
     along a flat top can wiggle on the scale of the adhesion points' spacing: benchmark II/III
     at 90 degrees with stiction has two humps 1.3e-6 Pi_int apart, 0.04 L0 apart in u, that
     the samples of a peel at accuracy 1e-5 resolve or not depending on the design).
@@ -539,18 +555,29 @@ def interior_maxima(ctx, u, Q, values, branch, keep, kind, floor):
         r = np.sort((-c2 + np.array([-1.0, 1.0]) * np.sqrt(disc)) / (3.0 * c3))
         if not (0.0 < r[0] and r[1] < h):
             continue
-        x = u[a] + 0.5 * (r[0] + r[1])                # where the cubic's slope has the other sign
-        w = (x - u[a]) / h
+        # the slope along the interval (the cubic's extrema, the point between them and a
+        # grid: the curve is not the cubic), every sign change + to - a bracket
+        xs = np.unique(np.concatenate([u[a] + r, [u[a] + 0.5 * (r[0] + r[1])],
+                                       np.linspace(u[a], u[b], HIDDEN_SCAN + 2)[1:-1]]))
+        pts, q = [(u[a], Q[a], ga)], Q[a]
         try:
-            q, _, T = equilibrium_at(ctx, (1.0 - w) * Q[a] + w * Q[b], x)
+            for x in xs:
+                q, _, T = equilibrium_at(ctx, q + (x - pts[-1][0]) / (u[b] - pts[-1][0])
+                                         * (Q[b] - q), x)
+                pts.append((x, q, state_slope(ctx, q, kind, T)[0]))
         except RuntimeError:
             continue
-        g = state_slope(ctx, q, kind, T)[0]
-        if ga > 0.0 and g < 0.0:
-            brackets.append(((u[a], Q[a], ga), (x, q, g)))
-        elif ga < 0.0 and g > 0.0:
-            brackets.append(((x, q, g), (u[b], Q[b], gb)))
-    return [refine_bracketed_maximum(ctx, lo, hi, kind) for lo, hi in brackets]
+        pts.append((u[b], Q[b], gb))
+        brackets += [(p0, p1) for p0, p1 in zip(pts[:-1], pts[1:]) if p0[2] > 0.0 > p1[2]]
+    out, lost = [], 0
+    for lo, hi in brackets:
+        try:
+            out.append(refine_bracketed_maximum(ctx, lo, hi, kind))
+        except RuntimeError:
+            # Newton lost the branch inside the bracket (a coarse interval across a stiff
+            # stretch): this maximum is left to the sampled ones, and counted
+            lost += 1
+    return out, lost
 
 
 def locate_crossing(ctx, q, u, level, max_iter=30):
@@ -1053,7 +1080,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         if refine_maxima:
             # ... and those between the samples that their slopes reveal (a maximum both find
             # is kept as refined from the samples)
-            for q, T, x in interior_maxima(ctx, u, Q, values, br, keep, kind, best - close):
+            scanned, lost = interior_maxima(ctx, u, Q, values, br, keep, kind, best - close)
+            info[f"{'max_internal_energy' if kind == 'int' else 'max_peel_force'}_lost"] = lost
+            for q, T, x in scanned:
                 if not any(f[1] == "interior" and abs(f[2] - x) <= 1e-6 * max(abs(x), 1.0)
                            for f in found):
                     R = ctx.assemble(q, False)[0]
