@@ -44,8 +44,10 @@ ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
            "max_peel_force")
 STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
-#: Steps of the differences of the located values (smooth to round-off: one step smaller).
-LOCATED_STEPS = STEPS + (1e-6,)
+#: Steps of the differences of the located values (smooth to round-off: smaller steps, below
+#: the switch between two humps of nearly equal height, e.g. benchmark II/III at 90 degrees
+#: with stiction, whose two maxima of Pi_int are 3.4e-8 apart).
+LOCATED_STEPS = STEPS + (1e-6, 1e-7)
 #: Outputs also checked against differences of their located values (the final fold and the
 #: maxima located to round-off by the sensitivity code, peels at the gradient accuracy).
 LOCATED = ("external_work", "max_internal_energy", "u_detach", "max_peel_force")
@@ -255,7 +257,8 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed + 1)
     print(f"gradient at accuracy {args.grad_accuracy:g}, central FD of peels at accuracy "
           f"{args.fd_accuracy:g}, "
-          f"steps h = {', '.join(f'{h:g}' for h in STEPS)} (relative to each variable), "
+          f"steps h = {', '.join(f'{h:g}' for h in STEPS)} (relative to each variable; "
+          f"located values also at {', '.join(f'{h:g}' for h in LOCATED_STEPS if h not in STEPS)}), "
           f"{args.directions} random directions per design"
           + (", graded modulus E(S) (directions in H, W, E)" if args.graded else "")
           + (f", peeled at {args.angle:g} degrees with stiction" if args.angle else ""))
