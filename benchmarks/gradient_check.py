@@ -93,7 +93,7 @@ def setup_of(d, accuracy):
 def structure(info):
     """What a peel's located values are made of: the number of refined folds and, per
     maximum, the kind and lift of the located one (the largest candidate)."""
-    out = {"folds": len(info["folds"])}
+    out = {"folds": [f.u for f in info["folds"]]}
     for k in ("max_internal_energy", "max_peel_force"):
         value, kind, lift = info[f"{k}_candidates"][0]
         out[k] = (kind, lift)
@@ -105,17 +105,28 @@ def crosses(base, plus, minus, output):
     (their difference is then no derivative): a snap more or less (another sheet of the path,
     e.g. a partial snap that a step passes over), or, for a maximum, another kind or another
     hump (the located maximiser moves on one side only; two humps of nearly equal height)."""
+    def jumps(u0, up, um, noise):
+        # a smooth shift is antisymmetric to first order; a switch moves one side (or both
+        # alike) by the distance between the pieces
+        return abs(up + um - 2.0 * u0) > max(0.25 * abs(up - um), noise * max(abs(u0), 1.0))
+
     if output == "contact_energy":
         return False
-    if plus["folds"] != base["folds"] or minus["folds"] != base["folds"]:
+    f0, fp, fm = base["folds"], plus["folds"], minus["folds"]
+    if len(fp) != len(f0) or len(fm) != len(f0):
+        return True
+    # the folds located to round-off: each must move smoothly (benchmark II/III at 30 degrees
+    # with stiction has three folds within 4e-3 in u; perturbed by 1e-6 its second partial snap
+    # is at 19.40191 instead of 19.40284, and on one side that is where it detaches)
+    if any(jumps(a, b, c, 1e-7) for a, b, c in zip(f0, fp, fm)):
         return True
     if output in ("max_internal_energy", "max_peel_force"):
         (k0, u0), (kp, up), (km, um) = base[output], plus[output], minus[output]
         if kp != k0 or km != k0:
             return True
-        # a hump switch moves the maximiser by the humps' spacing (0.03-0.3 L0 in u) on one
-        # side; a flat maximum's location is known to ~1e-6 only (its value to round-off)
-        return abs(up + um - 2.0 * u0) > max(0.25 * abs(up - um), 1e-4 * max(abs(u0), 1.0))
+        # a hump switch moves the maximiser by the humps' spacing (0.03-0.3 L0 in u); a flat
+        # maximum's location is known to ~1e-6 only (its value to round-off)
+        return jumps(u0, up, um, 1e-4)
     return False
 
 
