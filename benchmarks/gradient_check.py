@@ -46,8 +46,10 @@ OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
 STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
 #: Steps of the differences of the located values (smooth to round-off: smaller steps, below
 #: the switch between two humps of nearly equal height, e.g. benchmark II/III at 90 degrees
-#: with stiction, whose two maxima of Pi_int are 3.4e-8 apart).
-LOCATED_STEPS = STEPS + (1e-6, 1e-7)
+#: with stiction, whose two maxima of Pi_int are 3.4e-8 apart, and below the changes of the
+#: snap sequence, e.g. A.1 random 1 at 120 degrees, whose two partial snaps within 0.03 of
+#: the final fold come and go under perturbations of 1e-7 but not of 1e-8).
+LOCATED_STEPS = STEPS + (1e-6, 1e-7, 1e-8)
 #: Outputs also checked against differences of their located values (the final fold and the
 #: maxima located to round-off by the sensitivity code, peels at the gradient accuracy).
 LOCATED = ("external_work", "max_internal_energy", "u_detach", "max_peel_force")

@@ -347,7 +347,7 @@ def test_a_maximum_at_the_fold_takes_the_fold_state_derivative():
 
 @pytest.mark.slow
 def test_gradient_check_table():
-    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (1e-6, 1e-7 for the located
+    """The full table: 10 designs, 5 directions, steps 1e-2 .. 1e-5 (1e-6 .. 1e-8 for the located
     values), steps that cross a change of the path's pieces left out (about 6 min)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import gradient_check as gc
