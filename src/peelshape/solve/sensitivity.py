@@ -485,9 +485,12 @@ def refine_bracketed_maximum(ctx, lo, hi, kind, max_iter=48):
     for _ in range(max_iter):
         if u1 - u0 < 1e-10 * max(abs(u0), 1.0):
             break
+        x_old = x
         x = (u0 * g1 - u1 * g0) / (g1 - g0)
         if not u0 < x < u1:
             x = 0.5 * (u0 + u1)
+        if T is not None and abs(x - x_old) < 1e-10 * max(abs(x), 1.0):
+            break                           # the secant has converged (as Newton would)
         w = (x - u0) / (u1 - u0)
         q, _, T = equilibrium_at(ctx, (1.0 - w) * q0 + w * q1, x)
         g, T = state_slope(ctx, q, kind, T)
@@ -888,7 +891,7 @@ def snap_clusters(starts, u, snaps):
 
 
 def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_energy,
-                       with_peel_force=True, refine_maxima=True):
+                       with_peel_force=True, refine_maxima=True, scan_maxima=None):
     """Gradients of a peel's outputs w.r.t. the nodal design.
 
     Parameters
@@ -907,6 +910,13 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         (:func:`refine_interior_maximum`; the gradient of the converged path's maximum), else
         the parabola-weighted gradients of the three sampled states (the derivative of the
         driver's refined value at its fixed lifts).
+    scan_maxima : bool or None
+        Also the maxima between the samples that their slopes reveal (:func:`interior_maxima`;
+        with ``refine_maxima``). None: with stiction only, whose Pi_int and P wiggle on the
+        scale of the adhesion points (docs/model.md §9); frictionless peels have no such
+        wiggles (the ten designs of benchmarks/gradient_check.py at accuracy 1e-3: the scan
+        finds no maximum above the sampled ones'), and the scan's slopes and refinements cost
+        0.27 peels on the reference strip (value + gradient 2.00 against 1.73 peels).
 
     Returns
     -------
@@ -924,6 +934,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         raise ValueError(f"no gradient of a peel that did not detach ({rec.reason})")
     Q, u, P, br = rec.states, rec.u, rec.peel_force, rec.branch
     n_rec = len(u) if rec.landing is None else rec.landing
+    scan = ctx.law[6] > 0.0 if scan_maxima is None else bool(scan_maxima)
     info = {"folds": [], "spurious_snaps": 0, "max_internal_energy": None,
             "max_peel_force": None}
     folds = {}                       # index of the last state before a fold -> Fold
@@ -1077,7 +1088,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                 raise NotImplementedError(
                     f"the maximum sits at state {ki} (u = {u[ki]:.6g}), a branch end that is "
                     f"not a fold (a landing state): no gradient for it")
-        if refine_maxima:
+        if refine_maxima and scan:
             # ... and those between the samples that their slopes reveal (a maximum both find
             # is kept as refined from the samples)
             scanned, lost = interior_maxima(ctx, u, Q, values, br, keep, kind, best - close)
