@@ -101,6 +101,11 @@ Neglected
   differs from the located one by ``O(a)``.
 - Snaps without a limit point (above): their location term, weighted by ``P_before -
   P_after``, is dropped; the driver's released energy there is an artefact of its steps.
+- A partial snap releasing less than LOST_FOLD Pi_c whose landing sheet does not reach back
+  to the refined fold's lift (a fold of its own inside the driver's bracket; counted in
+  ``info["unlanded_snaps"]``): treated as one without a limit point, its location term
+  dropped (peels with stiction at accuracy 1e-5 in the peel_direction_polish study meet it;
+  failing the gradient instead stopped SLSQP at its start).
 - Nothing else: a partial snap's landing state is re-solved at the refined fold's lift (the
   driver lands at its bracket's end) for its envelope term.
 """
@@ -959,17 +964,33 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                         f"({released / contact_energy:.2g} Pi_c) but its fold was not "
                         f"located ({exc})") from None
                 fold = None
+        landing = None
+        if fold is not None:
+            # the landing branch at the fold's lift (the driver landed at its bracket's end)
+            try:
+                landing = equilibrium_at(ctx, Q[i1], fold.u)
+            except RuntimeError as exc:
+                # the sheet the driver landed on does not reach back to the fold's lift (it
+                # has a fold of its own inside the bracket)
+                if released >= LOST_FOLD * contact_energy:
+                    raise RuntimeError(
+                        f"the snap at u = {u_s:.9g} releases {released:.3g} "
+                        f"({released / contact_energy:.2g} Pi_c) but its landing at the fold's "
+                        f"lift was not found ({exc})") from None
+                info["unlanded_snaps"] = info.get("unlanded_snaps", 0) + 1
+                fold = None
         if fold is None:
-            # no limit point: the driver's Newton failed on a branch that goes on (coarse
-            # steps through a stiff stretch), its relaxation landed back on it
+            # no limit point (the driver's Newton failed on a branch that goes on, coarse
+            # steps through a stiff stretch, its relaxation landed back on it), or a small
+            # snap whose landing is not found at the fold's lift: the envelope terms at the
+            # driver's lifts, the location term dropped
             info["spurious_snaps"] += 1
             g_ext += (ctx.energy_gradient(Q[i0 - 1], P[i0 - 1])
                       - ctx.energy_gradient(Q[i1], P[i1]))
             continue
         folds[i0 - 1] = fold
         info["folds"].append(fold)
-        # the landing branch at the fold's lift (the driver landed at its bracket's end)
-        q_l, R_l, _ = equilibrium_at(ctx, Q[i1], fold.u)
+        q_l, R_l, _ = landing
         P_l = float(R_l[PRESCRIBED])
         g_ext += (ctx.energy_gradient(fold.q, fold.P) + (fold.P - P_l) * fold.du
                   - ctx.energy_gradient(q_l, P_l))
