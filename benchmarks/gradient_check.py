@@ -271,7 +271,8 @@ def main(argv=None):
     print(f"gradient at accuracy {args.grad_accuracy:g}, central FD of peels at accuracy "
           f"{args.fd_accuracy:g}, "
           f"steps h = {', '.join(f'{h:g}' for h in STEPS)} (relative to each variable; "
-          f"located values also at {', '.join(f'{h:g}' for h in LOCATED_STEPS if h not in STEPS)}), "
+          "located values also at "
+          f"{', '.join(f'{h:g}' for h in LOCATED_STEPS if h not in STEPS)}), "
           f"{args.directions} random directions per design"
           + (", graded modulus E(S) (directions in H, W, E)" if args.graded else "")
           + (f", peeled at {args.angle:g} degrees with stiction" if args.angle else ""))

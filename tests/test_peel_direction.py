@@ -309,7 +309,7 @@ def test_stiction_design_partials_at_a_state(point):
 
 def _bench_peel(h, w, accuracy):
     """A benchmark shape on the 50-element design mesh peeled at 90 degrees with stiction:
-    ``(setup, model, Pc, record, PathContext)``."""
+    ``(d, setup_of, peel)``, ``peel(d)`` giving ``(setup, model, Pc, record, PathContext)``."""
     from peelshape.solve.driver import run_peel
     from peelshape.solve.sensitivity import PathContext
     from peelshape.simulate import contact_energy

@@ -63,8 +63,9 @@ on the scale of the adhesion points: benchmark II/III at 90 degrees has two hump
 whose lower one the samples show, so that the located value jumped by 6e-7 with the design's
 sampling).  Humps that neither show are missed: with stiction at accuracy 1e-3 the benchmark
 IV/II at 90 degrees has 13 local maxima of Pi_int 0.32 L0 apart in u and the located maximum
-is 5.4e-5 below the largest of a scan of 600 equilibria (docs/model.md §9).  The alternative, the parabola's Lagrange weights at the vertex applied to the
-three sampled states' gradients (``refine_maxima=False``, the derivative of the driver's value
+is 5.4e-5 below the largest of a scan of 600 equilibria (docs/model.md §9).  The
+alternative, the parabola's Lagrange weights at the vertex applied to the three sampled
+states' gradients (``refine_maxima=False``, the derivative of the driver's value
 at its fixed lifts), is off by 1.4e-2 (Pi_int) and 4e-2 (P) on the reference strip at accuracy
 1e-3: the gradient at fixed lift varies along the flat top faster than the value.  A maximum at
 a branch end before a fold (the maximum of ``Pi_int`` sits at the fold when ``Pi_int`` still
@@ -529,10 +530,10 @@ def interior_maxima(ctx, u, Q, values, branch, keep, kind, floor):
     :data:`HIDDEN_SCAN` points of the interval bracket them (benchmark II/III at 90 degrees
     with stiction: P has a hump 3.3e-7 above the samples' best between two samples whose
     slopes are both positive, and the slope midway between the cubic's extrema is still
-    positive, 7e-6: the true minimum is there) (``Pi_int``
-    along a flat top can wiggle on the scale of the adhesion points' spacing: benchmark II/III
-    at 90 degrees with stiction has two humps 1.3e-6 Pi_int apart, 0.04 L0 apart in u, that
-    the samples of a peel at accuracy 1e-5 resolve or not depending on the design).
+    positive, 7e-6: the true minimum is there). ``Pi_int`` along a flat top can wiggle on the
+    scale of the adhesion points' spacing: benchmark II/III at 90 degrees with stiction has two
+    humps 6.8e-6 (3.4e-8 of Pi_int) apart in height and 0.04 L0 in u, that the samples of a
+    peel at accuracy 1e-5 resolve or not depending on the design.
     """
     keepset = set(int(i) for i in keep)
     top = [int(i) for i in keep if values[i] >= floor]
@@ -927,8 +928,8 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     -------
     (gradients, info) : (dict, dict)
         ``gradients``: :data:`OUTPUTS` -> ndarray (n_var,); ``info``: the refined folds, the
-        cases met, the located maxima (``*_candidates``: value, kind and lift of every local maximum
-        considered) and ``located``: the values the gradients are exact derivatives of (the
+        cases met, the located maxima (``*_candidates``: value, kind and lift of every local
+        maximum considered) and ``located``: the values the gradients are exact derivatives of (the
         final fold and the maxima located to round-off).
     """
     from .driver import refined_maximum_weights
