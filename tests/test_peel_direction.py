@@ -330,12 +330,12 @@ def _bench_peel(h, w, accuracy):
     return d, setup, peel
 
 
-def _located(peel, d):
+def _located(peel, d, **options):
     from peelshape.simulate import contact_energy_design_gradient
     from peelshape.solve.sensitivity import path_sensitivities
     s, model, Pc, rec, ctx = peel(d)
     return path_sensitivities(ctx, rec, contact_energy_design_gradient(s, model),
-                              s.solver.detach_fraction, Pc)
+                              s.solver.detach_fraction, Pc, **options)
 
 
 def test_a_partial_snap_that_releases_almost_nothing_keeps_its_location_term():
@@ -359,13 +359,14 @@ def test_the_located_maximum_is_the_largest_of_the_humps_between_the_samples():
     """With stiction Pi_int(u) wiggles on the scale of the adhesion points along a flat top:
     benchmark II/III at 90 degrees, accuracy 1e-3, has two humps 6.8e-6 (3.4e-8 Pi_int) apart
     in height; the samples show the lower one as their local maximum. The located maximum
-    (sampled maxima and the humps their slopes reveal) against a scan of 400 equilibria over
-    the four sampled intervals around the sampled maximum: observed 3.9e-11 above the scan's
-    best (the refined sampled maximum alone: 3.4e-8 below); tolerance 1e-9 below."""
+    with ``scan_maxima`` (sampled maxima and the humps their slopes reveal) against a scan of
+    400 equilibria over the four sampled intervals around the sampled maximum: observed 3.9e-11
+    above the scan's best (the refined sampled maximum alone, the default: 3.4e-8 below);
+    tolerance 1e-9 below."""
     from peelshape.solve.sensitivity import equilibrium_at
     d, setup, peel = _bench_peel("II", "III", 1e-3)
     s, model, Pc, rec, ctx = peel(d)
-    located = _located(peel, d)[1]["located"]["max_internal_energy"]
+    located = _located(peel, d, scan_maxima=True)[1]["located"]["max_internal_energy"]
     k = int(np.argmax(rec.internal_energy))
     q, best = rec.states[k - 2], -np.inf
     for u in np.linspace(rec.u[k - 2], rec.u[k + 2], 400):

@@ -56,7 +56,9 @@ solve; for P, ``lambda = -dq/du``).  The maximiser is located to round-off
 (:func:`refine_interior_maximum`: ``dv/du = 0`` by Newton/secant steps in u, equilibrium
 solves), among every sampled local maximum within :data:`MAX_CANDIDATES` of the largest (the
 benchmark V/IV has two humps of Pi_int 3.3e-6 apart, which the default accuracy orders
-wrongly) and every maximum between the samples above that level that their slopes reveal
+wrongly) and, with ``scan_maxima=True`` (off by default: an optimiser needs the gradient of
+the value the peel reports, the samples' maximum), every maximum between the samples above
+that level that their slopes reveal
 (:func:`interior_maxima`: a slope sign change + to -, or a pair of extrema of the Hermite
 cubic through two samples' values and slopes; with stiction Pi_int wiggles along a flat top
 on the scale of the adhesion points: benchmark II/III at 90 degrees has two humps 3.4e-8 apart
@@ -897,7 +899,7 @@ def snap_clusters(starts, u, snaps):
 
 
 def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_energy,
-                       with_peel_force=True, refine_maxima=True, scan_maxima=None):
+                       with_peel_force=True, refine_maxima=True, scan_maxima=False):
     """Gradients of a peel's outputs w.r.t. the nodal design.
 
     Parameters
@@ -916,13 +918,16 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         (:func:`refine_interior_maximum`; the gradient of the converged path's maximum), else
         the parabola-weighted gradients of the three sampled states (the derivative of the
         driver's refined value at its fixed lifts).
-    scan_maxima : bool or None
+    scan_maxima : bool
         Also the maxima between the samples that their slopes reveal (:func:`interior_maxima`;
-        with ``refine_maxima``). None: with stiction only, whose Pi_int and P wiggle on the
-        scale of the adhesion points (docs/model.md §9); frictionless peels have no such
-        wiggles (the ten designs of benchmarks/gradient_check.py at accuracy 1e-3: the scan
-        finds no maximum above the sampled ones'), and the scan's slopes and refinements cost
-        0.27 peels on the reference strip (value + gradient 2.00 against 1.73 peels).
+        with ``refine_maxima``): the gradient of the converged path's largest hump. Off by
+        default: the peel reports the maximum of its samples (a parabola through the sampled
+        hump), and an optimiser needs the gradient of that value; a hidden hump's gradient
+        belongs to a value it never sees (with the scan, SLSQP from the polished 4.2 optimum
+        at 60 degrees with stiction did not improve in 100 evaluations: 1.8808; without it
+        1.8183). Where the samples' maximum moves to another hump with the design, the
+        gradient jumps (a kink of the reported value). The scan costs 0.27 peels on the
+        reference strip (value + gradient 2.00 against 1.73 peels).
 
     Returns
     -------
@@ -940,7 +945,6 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         raise ValueError(f"no gradient of a peel that did not detach ({rec.reason})")
     Q, u, P, br = rec.states, rec.u, rec.peel_force, rec.branch
     n_rec = len(u) if rec.landing is None else rec.landing
-    scan = ctx.law[6] > 0.0 if scan_maxima is None else bool(scan_maxima)
     info = {"folds": [], "spurious_snaps": 0, "max_internal_energy": None,
             "max_peel_force": None}
     folds = {}                       # index of the last state before a fold -> Fold
@@ -1110,7 +1114,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                 raise NotImplementedError(
                     f"the maximum sits at state {ki} (u = {u[ki]:.6g}), a branch end that is "
                     f"not a fold (a landing state): no gradient for it")
-        if refine_maxima and scan:
+        if refine_maxima and scan_maxima:
             # ... and those between the samples that their slopes reveal (a maximum both find
             # is kept as refined from the samples)
             scanned, lost = interior_maxima(ctx, u, Q, values, br, keep, kind, best - close)
