@@ -923,11 +923,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         with ``refine_maxima``): the gradient of the converged path's largest hump. Off by
         default: the peel reports the maximum of its samples (a parabola through the sampled
         hump), and an optimiser needs the gradient of that value; a hidden hump's gradient
-        belongs to a value it never sees (with the scan, SLSQP from the polished 4.2 optimum
-        at 60 degrees with stiction did not improve in 100 evaluations: 1.8808; without it
-        1.8183). Where the samples' maximum moves to another hump with the design, the
-        gradient jumps (a kink of the reported value). The scan costs 0.27 peels on the
-        reference strip (value + gradient 2.00 against 1.73 peels).
+        belongs to a value it never sees. Where the samples' maximum moves to another hump
+        with the design, the gradient jumps (a kink of the reported value). The scan costs
+        0.27 peels on the reference strip (value + gradient 2.00 against 1.73 peels).
 
     Returns
     -------
