@@ -955,32 +955,24 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     for first, last, released in snap_clusters(starts, u, rec.snaps):
         i0, i1 = starts[first], starts[last]
         u_s = rec.snaps[first][0]
-        fold = None
+        fold = landing = None
         if (released >= SPURIOUS_SNAP * contact_energy
                 or abs(P[i0 - 1] - P[i1]) >= SPURIOUS_JUMP * P_top):
+            missing = "fold was not located"
             try:        # a fold within the bracket [u_before, u_land] (and as far again)?
                 fold = refine_fold(ctx, Q[i0 - 1], u_s, u_limit=2.0 * u[i1] - u[i0 - 1])
-            except RuntimeError as exc:
-                if released >= LOST_FOLD * contact_energy:
-                    raise RuntimeError(
-                        f"the snap at u = {u_s:.9g} releases {released:.3g} "
-                        f"({released / contact_energy:.2g} Pi_c) but its fold was not "
-                        f"located ({exc})") from None
-                fold = None
-        landing = None
-        if fold is not None:
-            # the landing branch at the fold's lift (the driver landed at its bracket's end)
-            try:
+                # the landing branch at the fold's lift (the driver landed at its bracket's
+                # end); it can fail to reach back there (a fold of its own in the bracket)
+                missing = "landing at the fold's lift was not found"
                 landing = equilibrium_at(ctx, Q[i1], fold.u)
             except RuntimeError as exc:
-                # the sheet the driver landed on does not reach back to the fold's lift (it
-                # has a fold of its own inside the bracket)
                 if released >= LOST_FOLD * contact_energy:
                     raise RuntimeError(
                         f"the snap at u = {u_s:.9g} releases {released:.3g} "
-                        f"({released / contact_energy:.2g} Pi_c) but its landing at the fold's "
-                        f"lift was not found ({exc})") from None
-                info["unlanded_snaps"] = info.get("unlanded_snaps", 0) + 1
+                        f"({released / contact_energy:.2g} Pi_c) but its {missing} "
+                        f"({exc})") from None
+                if fold is not None:
+                    info["unlanded_snaps"] = info.get("unlanded_snaps", 0) + 1
                 fold = None
         if fold is None:
             # no limit point (the driver's Newton failed on a branch that goes on, coarse
@@ -1061,6 +1053,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         return fold_state_derivative(ctx, fold, v_d, v_q)
 
     def maximum(values, kind):
+        name = "max_internal_energy" if kind == "int" else "max_peel_force"
         k, w, interior = refined_maximum_weights(u, values, br, keep)
         if not refine_maxima:
             if interior:
@@ -1115,8 +1108,8 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         if refine_maxima and scan_maxima:
             # ... and those between the samples that their slopes reveal (a maximum both find
             # is kept as refined from the samples)
-            scanned, lost = interior_maxima(ctx, u, Q, values, br, keep, kind, best - close)
-            info[f"{'max_internal_energy' if kind == 'int' else 'max_peel_force'}_lost"] = lost
+            scanned, info[f"{name}_lost"] = interior_maxima(ctx, u, Q, values, br, keep, kind,
+                                                            best - close)
             for q, T, x in scanned:
                 if not any(f[1] == "interior" and abs(f[2] - x) <= 1e-6 * max(abs(x), 1.0)
                            for f in found):
@@ -1125,7 +1118,6 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                                   lambda q=q, T=T: interior_gradient(q, T, kind)))
         found.sort(key=lambda f: -f[0])
         value, where, _, grad = found[0]
-        name = "max_internal_energy" if kind == "int" else "max_peel_force"
         info[f"{name}_candidates"] = [(f[0], f[1], f[2]) for f in found]
         info.setdefault("located", {})[name] = value
         return grad(), where
