@@ -553,7 +553,7 @@ class PeelResult:
     #: with ``simulate(setup, sensitivities=True)``: gradients of ``external_work``,
     #: ``max_internal_energy``, ``contact_energy``, ``u_detach`` and ``max_peel_force`` w.r.t.
     #: the nodal design ``(H_1..H_n, W_1..W_n)``, each shape (2n,); None otherwise and for a
-    #: peel that failed
+    #: peel that failed; with ``humps``, also ``max_internal_energy_humps`` (values, gradients)
     sensitivities: dict | None = None
     #: wall time (s) of the peel (model, path; with sensitivities also keeping the states) and
     #: of forming the sensitivities (0.0 without), measured in this call
@@ -651,7 +651,7 @@ def contact_energy_design_gradient(setup, model):
     return g
 
 
-def simulate(setup, sensitivities=False):
+def simulate(setup, sensitivities=False, humps=0):
     """Peel the strip of ``setup`` to detachment.
 
     Returns a :class:`PeelResult`; a strip that cannot be peeled within the budget gets
@@ -661,6 +661,10 @@ def simulate(setup, sensitivities=False):
     result's ``sensitivities`` holds the gradients of its outputs w.r.t. the nodal design
     (:mod:`peelshape.solve.sensitivity` gives the formulation); None if the peel failed, or,
     with a :class:`PeelWarning` saying why, if a fold or maximum could not be located.
+    ``humps`` (with ``sensitivities``): also the ``humps`` highest local maxima of the path's
+    internal energy with their gradients, ``sensitivities["max_internal_energy_humps"] =
+    (values (k,), gradients (k, n_var))`` (the bound formulation of a gradient optimiser;
+    :func:`peelshape.solve.sensitivity.path_sensitivities`).
 
     Raises
     ------
@@ -670,6 +674,10 @@ def simulate(setup, sensitivities=False):
     """
     if sensitivities:
         check_sensitivity_setup(setup)
+    if isinstance(humps, bool) or not isinstance(humps, int) or humps < 0:
+        raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
+    if humps and not sensitivities:
+        raise ValueError("humps needs sensitivities=True")
     t0 = time.perf_counter()
     model = build_model(setup)
     Pc = contact_energy(setup, model)
@@ -685,7 +693,7 @@ def simulate(setup, sensitivities=False):
         try:
             grads, _ = path_sensitivities(ctx, rec,
                                           contact_energy_design_gradient(setup, model),
-                                          setup.solver.detach_fraction, Pc)
+                                          setup.solver.detach_fraction, Pc, humps=humps)
         except (RuntimeError, NotImplementedError) as e:
             warnings.warn(f"no sensitivities for this peel: {e}", PeelWarning, stacklevel=2)
     snaps = []

@@ -53,6 +53,14 @@ __all__ = ["METHODS", "GradientDescent", "Hybrid", "StartDesigns", "kkt_check",
 #: Method name -> nlopt algorithm.
 METHODS = {"mma": "LD_MMA", "ccsaq": "LD_CCSAQ", "slsqp": "LD_SLSQP"}
 
+#: Upper bound of the bound formulation's variable t (the normalised Pi_int^max; the
+#: reference strip's is 1), at least 4 times its start.
+BOUND_T_MAX = 10.0
+
+#: The KKT check of the bound formulation: humps within this (normalised Pi_int) of the
+#: highest are active.
+HUMP_ACTIVE = 1e-4
+
 #: nlopt result codes -> text.
 _RESULTS = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
             5: "maxeval reached", 6: "maxtime reached", -1: "failure",
@@ -71,9 +79,16 @@ def _nlopt():
 class _TrialEvaluator(Evaluator):
     """Evaluates with ``peel_infeasible=True``: a trial point slightly outside the volume or
     curvature bound is peeled (its G shows the violation), so the method sees its true cost and
-    gradient (SLSQP's full steps overshoot the bilinear volume by up to ~1e-2)."""
+    gradient (SLSQP's full steps overshoot the bilinear volume by up to ~1e-2); ``humps``: the
+    bound formulation's humps of Pi_int^max too."""
+
+    def __init__(self, humps=0, **kwargs):
+        super().__init__(**kwargs)
+        self.humps = int(humps)
 
     def _eval(self, problem, pop, evaluate_values_of, **kwargs):
+        if self.humps:
+            kwargs["humps"] = self.humps
         super()._eval(problem, pop, evaluate_values_of, peel_infeasible=True, **kwargs)
 
 
@@ -93,6 +108,7 @@ class _Start:
         self.outcome = None        # {"code", "result", "message"}
         self.best = None           # (f, z, evaluation index, segment) of the best answer
         self.best_gradient = None
+        self.best_told = None      # what nlopt was told at the best design
         self.n_failed = 0
         self.stopped = False       # the last answer stopped the segment (a stall)
         self.initial = None        # the start's own cost (None if its peel failed)
@@ -107,16 +123,22 @@ class _Start:
 
     def _run(self, cfg):
         nlopt = _nlopt()
-        n = len(self.z0)
+        nz = len(self.z0)
+        bound = int(cfg["bound_humps"])
+        n = nz + (1 if bound else 0)         # the bound formulation: t, last
         opt = nlopt.opt(getattr(nlopt, METHODS[cfg["method"]]), n)
-        opt.set_lower_bounds(np.zeros(n))
-        opt.set_upper_bounds(np.ones(n))
         replayed = [0]
+        last = [None]                        # (z, answer) of the last point answered
 
-        def objective(z, grad):
+        def answer_at(z):
+            # what the journal holds for the design part z of nlopt's point: (f, g) or, in
+            # the bound formulation, (f without the bounded term, g, humps, their gradients);
+            # objective and constraints of one point share one evaluation
+            if bound and last[0] is not None and np.array_equal(last[0][0], z):
+                return last[0][1]
             k = replayed[0]
             if k < len(self.journal):
-                zj, f, g = self.journal[k]
+                zj, *reply = self.journal[k]
                 if not np.array_equal(zj, z):
                     raise RuntimeError(f"start {self.index}: the replay diverged at answer {k} "
                                        "(nlopt asked for another point than the journalled one)")
@@ -127,22 +149,61 @@ class _Start:
                 reply = self._tell.get()
                 if reply is None:
                     raise nlopt.ForcedStop("stopped")
-                f, g = reply
             replayed[0] = k + 1
+            last[0] = (np.array(z, dtype=float), reply)
+            return reply
+
+        def objective(x, grad):
+            f, g, *_ = answer_at(x[:nz])
             if grad.size:
-                grad[:] = g
-            return float(f)
+                grad[:nz] = g
+                if bound:
+                    grad[nz] = 1.0
+            return float(f) + (float(x[nz]) if bound else 0.0)
 
         opt.set_min_objective(objective)
         cons = cfg["constraints"]
         if cons is not None:
-            opt.add_inequality_mconstraint(cons, np.zeros(cfg["n_constr"]))
+            def geometric(result, x, grad):
+                if grad.size:
+                    gz = np.zeros((len(result), nz))
+                    cons(result, x[:nz], gz)
+                    grad[:, :nz] = gz
+                    grad[:, nz:] = 0.0
+                else:
+                    cons(result, x[:nz], grad)
+            opt.add_inequality_mconstraint(geometric if bound else cons,
+                                           np.zeros(cfg["n_constr"]))
+        x0, upper = self.z0.copy(), np.ones(n)
+        if bound:
+            def humps(result, x, grad):
+                _, _, h, dh = answer_at(x[:nz])
+                result[:] = h - x[nz]
+                if grad.size:
+                    grad[:, :nz] = dh
+                    grad[:, nz] = -1.0
+
+            opt.add_inequality_mconstraint(humps, np.zeros(bound))
+            code = None
+            try:                        # t starts on the highest hump of the start
+                h0 = answer_at(self.z0)[2]
+            except nlopt.ForcedStop:
+                code = -5
+            if code is not None:
+                self._ask.put(("done", code, ""))
+                return
+            top = float(np.max(h0))
+            t0 = top if top > 0 else 1.0
+            x0 = np.append(x0, t0)
+            upper[nz] = max(BOUND_T_MAX, 4.0 * t0)
+        opt.set_lower_bounds(np.zeros(n))
+        opt.set_upper_bounds(upper)
         opt.set_maxeval(int(cfg["max_evaluations"]) - self.n_before)
         opt.set_xtol_rel(float(cfg["xtol_rel"]))
         opt.set_ftol_rel(float(cfg["ftol_rel"]))
         code, message = None, ""
         try:
-            opt.optimize(self.z0.copy())
+            opt.optimize(x0)
             code = int(opt.last_optimize_result())
         except nlopt.ForcedStop:
             code = -5
@@ -195,14 +256,18 @@ class _Start:
         self.pending = z
         return z
 
-    def answer(self, f, g, feasible, failed=False, stall=0):
+    def answer(self, f, g, feasible, failed=False, stall=0, told=None):
+        """Answer the pending point: cost ``f`` and gradient ``g`` (scaled variables);
+        ``told``: what nlopt is told instead (the bound formulation's tuple), default (f, g)."""
         z = self.pending
-        self.journal.append((z, float(f), np.array(g, dtype=float)))
+        told = (float(f), np.array(g, dtype=float)) if told is None else tuple(told)
+        self.journal.append((z, *told))
         self.pending = None
         if feasible and (self.best is None or f < self.best[0]):
             # (cost, z, evaluation index over all segments, segment)
             self.best = (float(f), z, self.n_before + len(self.journal) - 1, len(self.outcomes))
             self.best_gradient = np.array(g, dtype=float)
+            self.best_told = told
         self.n_failed += bool(failed)
         if len(self.journal) == 1 and self.n_before == 0:
             self.initial = None if failed else float(f)
@@ -210,7 +275,7 @@ class _Start:
         self.stopped = bool(stall and self.best is not None and n - 1 - self.best[2] >= stall
                             and self.restarts_left > 0)
         # a stalled segment is stopped (ForcedStop) after this answer, to restart from its best
-        self._tell.put(None if self.stopped else (float(f), np.array(g, dtype=float)))
+        self._tell.put(None if self.stopped else told)
 
     def stop(self, timeout=10.0):
         """End the nlopt thread (a callback waiting for an answer gets None: ForcedStop)."""
@@ -266,6 +331,16 @@ class GradientDescent(Algorithm):
         nlopt sees the normalised constraints as ``G + margin <= 0``: a method whose iterates
         overshoot a nonlinear constraint slightly (SLSQP and the bilinear volume) still gives
         designs the problem accepts (its own slack is 1e-9 relative).
+    bound_humps : int
+        0: nlopt minimises Psi. k >= 1 (a :class:`~peelshape.problems.peel.WeightedPeelProblem`):
+        the bound formulation of the maximum in Psi = c_p / ext + Pi_int^max / ref + c_c / c:
+        an extra variable t (last, in [0, max(10, 4 t_0)], starting on the start's highest
+        hump) replaces the normalised Pi_int^max, and the k highest humps of Pi_int(u) (the
+        located local maxima, with their gradients; the problem's ``humps``) are constraints
+        ``hump_j <= t``. Where several humps are nearly equal (an optimum of the min-max
+        levels them) Psi has a kink that one gradient does not describe, and SLSQP stalls on
+        it; with the bound, the kink is a set of smooth active constraints. Costs and bests
+        are still the problem's Psi. The journal holds k gradients per evaluation.
     """
 
     #: The problem must not repair (gradients are not defined through the repair).
@@ -274,7 +349,7 @@ class GradientDescent(Algorithm):
     def __init__(self, method="mma", starts=None, n_starts=1, max_evaluations=200,
                  xtol_rel=1e-6, ftol_rel=1e-9, failed_value=1e3, active_tol=1e-6,
                  constraint_margin=1e-6, restarts=0, stall=0, project_starts=False,
-                 output=None, **kwargs):
+                 bound_humps=0, output=None, **kwargs):
         if method not in METHODS:
             raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
         self.method = method
@@ -295,6 +370,7 @@ class GradientDescent(Algorithm):
         if not isinstance(project_starts, bool):
             raise ValueError(f"project_starts must be true or false, got {project_starts!r}")
         self.project_starts = project_starts
+        self.bound_humps = check_number("bound_humps", bound_humps, low=0, integer=True)
         # it ends when every start's nlopt has ended (pymoo's default would stop on a
         # stalled best cost); a study's generations still bound it
         kwargs.setdefault("termination", NoTermination())
@@ -326,7 +402,16 @@ class GradientDescent(Algorithm):
         if self.starts is not None and self.starts.shape[1] != problem.n_var:
             raise ValueError(f"starts must have {problem.n_var} columns (the genome), got "
                              f"shape {self.starts.shape}")
-        self.evaluator = _TrialEvaluator(evaluate_values_of=["F", "G", "H", "dF"])
+        values = ["F", "G", "H", "dF"]
+        if self.bound_humps:
+            from peelshape.problems.peel import RobustPeelProblem, WeightedPeelProblem
+
+            if not isinstance(problem, WeightedPeelProblem) or isinstance(problem,
+                                                                          RobustPeelProblem):
+                raise ValueError(f"bound_humps = {self.bound_humps} needs the weighted peel "
+                                 f"problem (Psi with Pi_int^max), got {type(problem).__name__}")
+            values += ["int_norm", "humps", "d_humps"]
+        self.evaluator = _TrialEvaluator(humps=self.bound_humps, evaluate_values_of=values)
 
     def _to_x(self, z):
         return self._xl + np.asarray(z, dtype=float) * (self._xu - self._xl)
@@ -347,7 +432,8 @@ class GradientDescent(Algorithm):
 
         return {"method": self.method, "constraints": constraints,
                 "n_constr": self.space.n_constr_pairs, "max_evaluations": self.max_evaluations,
-                "xtol_rel": self.xtol_rel, "ftol_rel": self.ftol_rel}
+                "xtol_rel": self.xtol_rel, "ftol_rel": self.ftol_rel,
+                "bound_humps": self.bound_humps}
 
     # ---- pymoo hooks ------------------------------------------------------------------------
 
@@ -406,14 +492,26 @@ class GradientDescent(Algorithm):
         gs = np.asarray(infills.get("grad_status")).reshape(-1)
         span = self._xu - self._xl
         self.n_gradient_evaluations += len(infills)
+        k_b = self.bound_humps
+        if k_b:
+            I = np.asarray(infills.get("int_norm"), dtype=float).reshape(-1)
+            Hv = np.asarray(infills.get("humps"), dtype=float).reshape(len(F), k_b)
+            dH = np.asarray(infills.get("d_humps"), dtype=float).reshape(len(F), k_b, -1)
         for j, k in enumerate(self._owners):
             if gs[j] == GRAD_EXACT and np.isfinite(F[j]):
+                told = None
+                if k_b:
+                    # Psi less its Pi_int^max term (the first hump's gradient is that term's)
+                    told = (F[j] - I[j], (dF[j] - dH[j, 0]) * span, Hv[j], dH[j] * span)
                 # a best design must also keep the geometry (CV: the geometric columns)
                 self.runs[k].answer(F[j], dF[j] * span, feasible=bool(CV[j] <= 0),
-                                    stall=self.stall)
+                                    stall=self.stall, told=told)
             else:
+                told = None if not k_b else (
+                    self.failed_value, np.zeros(len(span)), np.full(k_b, -1.0),
+                    np.zeros((k_b, len(span))))
                 self.runs[k].answer(self.failed_value, np.zeros(len(span)), feasible=False,
-                                    failed=True, stall=self.stall)
+                                    failed=True, stall=self.stall, told=told)
         self.pop = infills if self.pop is None or not len(self.pop) else \
             Population.merge(self.pop, infills)
         # ask now (the points stay pending), so that the run ends with its last evaluation
@@ -447,9 +545,12 @@ class GradientDescent(Algorithm):
                    "best_evaluation": None if run.best is None else run.best[2] + 1}
             if run.best is not None:
                 f, z, i, _ = run.best
-                row["kkt"] = kkt_check(self.space, self._to_x(z), run.best_gradient,
+                grad, humps = run.best_gradient, None
+                if self.bound_humps:
+                    grad, humps = run.best_told[1], run.best_told[2:]
+                row["kkt"] = kkt_check(self.space, self._to_x(z), grad,
                                        self._xu - self._xl, self.active_tol,
-                                       self.constraint_margin)
+                                       self.constraint_margin, humps)
             out.append(row)
         return out
 
@@ -480,7 +581,8 @@ def project_onto_constraints(space, x, margin=1e-6, max_iter=100):
     return y if space.is_feasible(y) else None
 
 
-def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
+def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0, humps=None,
+              hump_tol=HUMP_ACTIVE):
     """First-order optimality of design ``x`` in the scaled variables.
 
     Parameters
@@ -494,14 +596,23 @@ def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
     active_tol : float
     margin : float
         The algorithm's constraint margin (a constraint at ``-margin`` is active).
+    humps : (ndarray (k,), ndarray (k, n_var)) or None
+        The bound formulation (:class:`GradientDescent` ``bound_humps``): the humps of the
+        normalised Pi_int(u) and their gradients in the scaled variables; ``grad_z`` is then
+        the gradient of the cost without its Pi_int^max term. The humps within ``hump_tol``
+        of the highest are active, with multipliers ``mu >= 0`` summing to 1 (the condition
+        on t): ``grad f + sum mu_j grad hump_j + J_A^T lambda = 0``, ``1 - sum mu_j = 0``.
+    hump_tol : float
 
     Returns
     -------
     dict
-        ``grad_norm`` (|grad f|), ``residual_norm`` (|grad f + J_A^T lambda|, the projected
-        gradient), ``relative_residual`` (their ratio), the active counts (``volume``,
-        ``curvature_H``, ``curvature_W``, ``lower_bounds``, ``upper_bounds``), the volume
-        multiplier, the largest curvature multiplier and the multipliers' sum.
+        ``grad_norm`` (|grad f|; with ``humps``, of f plus the highest hump), ``residual_norm``
+        (|grad f + J_A^T lambda|, the projected gradient; with ``humps`` the t row too),
+        ``relative_residual`` (their ratio), the active counts (``volume``, ``curvature_H``,
+        ``curvature_W``, ``lower_bounds``, ``upper_bounds``; with ``humps`` also ``humps``),
+        the volume multiplier, the largest curvature multiplier and the multipliers' sum
+        (of the geometric ones).
     """
     from scipy.optimize import nnls
 
@@ -519,24 +630,40 @@ def kkt_check(space, x, grad_z, span, active_tol=1e-6, margin=0.0):
         cols.append(np.eye(n)[:, upper])      # z - 1 <= 0
     A = np.concatenate(cols, axis=1) if cols else np.zeros((n, 0))
     g = np.asarray(grad_z, dtype=float)
-    if A.shape[1]:
-        lam, res = nnls(A, -g, maxiter=50 * max(A.shape))
+    n_geo = A.shape[1]
+    n_humps = 0
+    if humps is not None:
+        h, dh = np.asarray(humps[0], float), np.asarray(humps[1], float)
+        on = np.flatnonzero(h >= np.max(h) - hump_tol)
+        n_humps = len(on)
+        # unknowns (lambda, mu); rows: the design variables, then t
+        A = np.concatenate([np.concatenate([A, np.zeros((1, n_geo))]),
+                            np.concatenate([dh[on].T, np.ones((1, n_humps))])], axis=1)
+        b = np.concatenate([-g, [1.0]])
+        gn = float(np.linalg.norm(g + dh[int(np.argmax(h))]))
     else:
-        lam, res = np.zeros(0), float(np.linalg.norm(g))
+        b = -g
+        gn = float(np.linalg.norm(g))
+    if A.shape[1]:
+        lam, res = nnls(A, b, maxiter=50 * max(A.shape))
+    else:
+        lam, res = np.zeros(0), float(np.linalg.norm(b))
     m = space.n_nodes - 2                      # curvature pairs per curve and sign
     kind = np.where(act == 0, "volume", np.where(act <= 2 * m, "curvature_H", "curvature_W"))
     lam_c = lam[:len(act)]
-    gn = float(np.linalg.norm(g))
+    active = {"volume": int(np.sum(kind == "volume")),
+              "curvature_H": int(np.sum(kind == "curvature_H")),
+              "curvature_W": int(np.sum(kind == "curvature_W")),
+              "lower_bounds": int(len(lower)), "upper_bounds": int(len(upper))}
+    if humps is not None:
+        active["humps"] = n_humps
     return {"grad_norm": gn, "residual_norm": float(res),
             "relative_residual": float(res / gn) if gn > 0 else 0.0,
-            "active": {"volume": int(np.sum(kind == "volume")),
-                       "curvature_H": int(np.sum(kind == "curvature_H")),
-                       "curvature_W": int(np.sum(kind == "curvature_W")),
-                       "lower_bounds": int(len(lower)), "upper_bounds": int(len(upper))},
+            "active": active,
             "volume_multiplier": float(lam_c[kind == "volume"].sum()),
             "max_curvature_multiplier": float(lam_c[kind != "volume"].max())
             if np.any(kind != "volume") else 0.0,
-            "multiplier_sum": float(lam.sum())}
+            "multiplier_sum": float(lam[:n_geo].sum())}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -703,7 +830,7 @@ class Hybrid(Algorithm):
         Its generations after the initial population.
     explore_options : dict or None
         Its options (registry names).
-    method, max_evaluations, xtol_rel, ftol_rel, failed_value, restarts, stall :
+    method, max_evaluations, xtol_rel, ftol_rel, failed_value, restarts, stall, bound_humps :
         Of the polish (:class:`GradientDescent`).
     n_polish : int
         Starts of the polish.
@@ -713,7 +840,7 @@ class Hybrid(Algorithm):
 
     def __init__(self, explore="paper_ga", explore_generations=100, explore_options=None,
                  method="mma", n_polish=3, max_evaluations=200, xtol_rel=1e-6, ftol_rel=1e-9,
-                 failed_value=1e3, restarts=0, stall=0, output=None, **kwargs):
+                 failed_value=1e3, restarts=0, stall=0, bound_humps=0, output=None, **kwargs):
         from peelshape.algorithms.registry import ALGORITHMS, problem_repairs
 
         if explore not in ALGORITHMS or explore in ("hybrid", *METHODS):
@@ -729,7 +856,7 @@ class Hybrid(Algorithm):
         self.polish_options = dict(method=method, max_evaluations=max_evaluations,
                                    xtol_rel=xtol_rel, ftol_rel=ftol_rel,
                                    failed_value=failed_value, restarts=restarts,
-                                   stall=stall)
+                                   stall=stall, bound_humps=bound_humps)
         GradientDescent(**self.polish_options)       # checks the options
         kwargs.setdefault("termination", NoTermination())   # it ends with its polish
         super().__init__(output=SingleObjectiveOutput() if output is None else output,

@@ -174,7 +174,8 @@ def _gradient(method):
                                max_evaluations=o["max_evaluations"], xtol_rel=o["xtol_rel"],
                                ftol_rel=o["ftol_rel"], failed_value=o["failed_value"],
                                restarts=o["restarts"], stall=o["stall"],
-                               project_starts=o["project_starts"])
+                               project_starts=o["project_starts"],
+                               bound_humps=o["bound_humps"])
     return build
 
 
@@ -184,11 +185,11 @@ def _hybrid(problem, o):
                   n_polish=o["n_polish"], max_evaluations=o["max_evaluations"],
                   xtol_rel=o["xtol_rel"], ftol_rel=o["ftol_rel"],
                   failed_value=o["failed_value"], restarts=o["restarts"],
-                  stall=o["stall"])
+                  stall=o["stall"], bound_humps=o["bound_humps"])
 
 
 _GRADIENT = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "failed_value": 1e3,
-             "restarts": 0, "stall": 0}
+             "restarts": 0, "stall": 0, "bound_humps": 0}
 
 _SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
 _PAPER_VARIATION = {"mu_abs": 0.05, "mu_rel": 0.25, "mu": 0.01}
@@ -237,7 +238,7 @@ ALGORITHMS = {
 #: Size options of the pymoo algorithms -> least allowed value (PaperGA checks its own).
 SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
                 "restarts": 0, "n_starts": 1, "n_polish": 1, "max_evaluations": 1,
-                "explore_generations": 0, "restarts": 0, "stall": 0}
+                "explore_generations": 0, "restarts": 0, "stall": 0, "bound_humps": 0}
 
 
 def check_sizes(name, defaults, options):

@@ -44,6 +44,12 @@ peeled, :data:`GRAD_FAILED` 2: detached, sensitivities not formed) and ``d_Pi_ex
 ``d_Pi_int_max``, ``d_Pi_c``, ``d_u_inf`` (m, n_var) are set; dF is 0.0, never NaN, wherever
 ``grad_status != 0``, and the failed flag (CV > 0, status 1) marks the designs that did not
 detach. Gradients are not defined through the repair (``repair=True`` refuses dF).
+``evaluate(X, return_values_of=[..., "dF"], humps=k)`` (k >= 1) also sets ``humps`` (m, k):
+the k highest local maxima of the normalised Pi_int(u) (the located candidates of Pi_int^max,
+highest first; the first is the maximum whose gradient is in ``d_Pi_int_max``) and
+``d_humps`` (m, k, n_var) their gradients: a bound formulation ``t >= every hump`` for
+optimisers (where humps are nearly equal, Pi_int^max is a kink). Slots without a hump hold
+the lowest hump less 1 (never active) and a zero gradient; 0.0 wherever ``grad_status != 0``.
 
 Every design that did not detach therefore has ``CV > 0``. Non-finite genomes are skipped,
 their geometric columns set to 1.0: G, F and every extra key are finite for every
@@ -178,12 +184,15 @@ class PeelJob(NamedTuple):
     gradients: bool = False
     #: Nodal relative moduli ``E(S)/E`` of a graded strip (n values), None: uniform E.
     modulus: tuple | None = None
+    #: With ``gradients``: also this many humps of Pi_int(u) with their gradients
+    #: (``simulate(..., humps=k)``; the record's ``humps``).
+    humps: int = 0
 
 
 def peel_setup(height, width, length, contact_length, n_el_h, solver_options, gradients=False,
-               modulus=None):
+               modulus=None, humps=0):
     """The :class:`~peelshape.simulate.PeelSetup` of one design (the fields of :class:`PeelJob`;
-    ``gradients`` says what to compute, not which model, and is not used here).
+    ``gradients`` and ``humps`` say what to compute, not which model, and are not used here).
 
     Raises
     ------
@@ -243,7 +252,8 @@ def peel_design(job):
         if job.gradients:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", PeelWarning)
-                result = simulate(peel_setup(*job), sensitivities=True)
+                result = simulate(peel_setup(*job), sensitivities=True,
+                                  humps=int(job.humps))
         else:
             result = simulate(peel_setup(*job))
     except GeometryError:  # the model cannot represent the design (e.g. |H'| >= 2)
@@ -274,6 +284,12 @@ def peel_design(job):
             grads, why = None, "non-finite sensitivities"
         else:
             why = "; ".join(str(w.message) for w in caught) or "no sensitivities"
+        if grads is not None and job.humps:
+            values, gradients = sens["max_internal_energy_humps"]
+            if np.all(np.isfinite(values)) and np.all(np.isfinite(gradients)):
+                record["humps"] = (np.asarray(values, float), np.asarray(gradients, float))
+            else:
+                grads, why = None, "non-finite sensitivities of the humps"
         record["gradients"] = grads
         if grads is None:
             record["gradient_error"] = why
@@ -531,13 +547,13 @@ class PeelProblem(Problem):
         re-peeled): :meth:`job` (the robust problem: its worst direction)."""
         return self.job(x)
 
-    def job(self, x, gradients=False):
+    def job(self, x, gradients=False, humps=0):
         """The :class:`PeelJob` of one genome ``x``, shape (n_var,)."""
         H, W, *E = self.design_space.split(x)
         return PeelJob(tuple(float(v) for v in H), tuple(float(v) for v in W),
                        float(self.design_space.length), self.contact_length, self.n_el_h,
                        dict(self.solver_options), bool(gradients),
-                       tuple(float(v) for v in E[0]) if E else None)
+                       tuple(float(v) for v in E[0]) if E else None, int(humps))
 
     def _geometric(self, X):
         """The geometric G columns of this problem's form and, as a function, their Jacobian."""
@@ -565,7 +581,7 @@ class PeelProblem(Problem):
 
     # ---- evaluation -----------------------------------------------------------------------
 
-    def _evaluate(self, X, out, *args, peel_infeasible=False, **kwargs):
+    def _evaluate(self, X, out, *args, peel_infeasible=False, humps=0, **kwargs):
         # X: (m, n_var) -> F (m, n_obj), G (m, n_constr + 1), extra keys (m,), X_eval (m, n_var)
         # peel_infeasible (evaluate(..., peel_infeasible=True)): peel designs in the box whose
         # volume or curvature is violated too (G shows the violation); for gradient methods'
@@ -574,6 +590,10 @@ class PeelProblem(Problem):
         X = np.asarray(X, dtype=float)
         m = len(X)
         want_dF, want_dG = "dF" in out, "dG" in out
+        if isinstance(humps, bool) or not isinstance(humps, numbers.Integral) or humps < 0:
+            raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
+        if humps and not want_dF:
+            raise ValueError("humps requested without dF (the humps come with gradients)")
         finite = np.all(np.isfinite(X), axis=1)
         if want_dF and np.any(finite):
             self._check_gradients(X[np.flatnonzero(finite)[0]])
@@ -595,10 +615,12 @@ class PeelProblem(Problem):
         n_newton = np.zeros(m, dtype=int)
         grads = {key: np.zeros((m, self.n_var)) for key in GRADIENT_KEYS}
         grad_status = np.full(m, GRAD_NONE, dtype=int)
+        hump_values, hump_grads = np.zeros((m, humps)), np.zeros((m, humps, self.n_var))
         idx = np.flatnonzero(to_peel)
         if len(idx):
             runner = self.runner if self.runner is not None else SerialRunner()
-            records = runner.map(peel_design, [self.job(X_eval[i], want_dF) for i in idx])
+            records = runner.map(peel_design,
+                                 [self.job(X_eval[i], want_dF, humps) for i in idx])
             for i, rec in zip(idx, records):
                 status[i] = rec["status"]
                 if rec["status"] == STATUS_DEFECT:
@@ -617,6 +639,11 @@ class PeelProblem(Problem):
                         grad_status[i] = GRAD_EXACT
                         for key in grads:
                             grads[key][i] = rec["gradients"][key]
+                        if humps:
+                            v, g = rec["humps"]
+                            hump_values[i] = v[-1] - self.ref_max_internal_energy
+                            hump_values[i, :len(v)] = v
+                            hump_grads[i, :len(v)] = g
 
         ok = status == STATUS_DETACHED
         norm = {
@@ -647,6 +674,12 @@ class PeelProblem(Problem):
                     grads["Pi_c"][good] / ref[2])
             bad = good & ~np.all(np.isfinite(dF), axis=(1, 2))
             dF[bad], grad_status[bad] = 0.0, GRAD_FAILED
+            if humps:
+                keep = grad_status == GRAD_EXACT
+                out["humps"] = np.where(keep[:, None],
+                                        hump_values / self.ref_max_internal_energy, 0.0)
+                out["d_humps"] = np.where(keep[:, None, None],
+                                          hump_grads / self.ref_max_internal_energy, 0.0)
             out["dF"] = dF
             out["grad_status"] = grad_status
             for key in GRADIENT_KEYS:

@@ -149,6 +149,9 @@ MAX_REORIENT = 8
 MAX_FOLD_STEP = 0.5
 #: Sampled local maxima within this fraction of the largest are located before one is chosen.
 MAX_CANDIDATES = 1e-3
+#: With ``path_sensitivities(..., humps=k)``: the humps of Pi_int(u) returned with their
+#: gradients are the sampled local maxima within this fraction of the largest (the k highest).
+HUMP_WINDOW = 1e-2
 #: Where the Hermite cubic of two samples shows a hidden pair of extrema the slope is also
 #: evaluated at this many evenly spaced points between them (:func:`interior_maxima`).
 HIDDEN_SCAN = 7
@@ -899,7 +902,7 @@ def snap_clusters(starts, u, snaps):
 
 
 def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_energy,
-                       with_peel_force=True, refine_maxima=True, scan_maxima=False):
+                       with_peel_force=True, refine_maxima=True, scan_maxima=False, humps=0):
     """Gradients of a peel's outputs w.r.t. the nodal design.
 
     Parameters
@@ -926,6 +929,14 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         belongs to a value it never sees. Where the samples' maximum moves to another hump
         with the design, the gradient jumps (a kink of the reported value). The scan costs
         0.27 peels on the reference strip (value + gradient 2.00 against 1.73 peels).
+    humps : int
+        Also the ``humps`` highest local maxima of Pi_int(u) (every located candidate of the
+        maximum, from the sampled local maxima within :data:`HUMP_WINDOW` of the largest; with
+        ``refine_maxima``), each with its gradient: ``gradients["max_internal_energy_humps"]``
+        = ``(values (k,), gradients (k, n_var))``, highest first, k <= ``humps``. For a bound
+        formulation of the maximum (``t >= every hump``): where several humps are nearly equal
+        the maximum is a kink that one gradient does not describe. The gradient of
+        ``max_internal_energy`` is the same with or without.
 
     Returns
     -------
@@ -937,6 +948,8 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     """
     from .driver import refined_maximum_weights
 
+    if humps and not refine_maxima:
+        raise ValueError("humps needs refine_maxima=True (the humps are the located maxima)")
     if rec.states is None:
         raise ValueError("the record has no states: run_peel(..., keep_states=True)")
     if rec.status != "detached":
@@ -1064,7 +1077,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
             # every sampled local maximum close to the best: two humps of nearly equal height
             # (e.g. benchmark V/IV, 5e-5 apart) are told apart by their located maxima only
             best = float(np.max(values[keep]))
-            close = MAX_CANDIDATES * abs(best)
+            close = (HUMP_WINDOW if kind == "int" and humps else MAX_CANDIDATES) * abs(best)
             candidates = [i for i in keep if values[i] >= best - close
                           and (i - 1 not in keep or br[i - 1] != br[i] or values[i] >= values[i - 1])
                           and (i + 1 not in keep or br[i + 1] != br[i] or values[i] >= values[i + 1])]
@@ -1120,7 +1133,12 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         value, where, _, grad = found[0]
         info[f"{name}_candidates"] = [(f[0], f[1], f[2]) for f in found]
         info.setdefault("located", {})[name] = value
-        return grad(), where
+        gradient = grad()
+        if kind == "int" and humps:
+            top = found[:int(humps)]
+            out[f"{name}_humps"] = (np.array([f[0] for f in top]),
+                                    np.array([gradient] + [f[3]() for f in top[1:]]))
+        return gradient, where
 
     out["max_internal_energy"], info["max_internal_energy"] = maximum(rec.internal_energy,
                                                                       "int")
