@@ -10,7 +10,8 @@ from pymoo.optimize import minimize
 from peelshape.algorithms.gradient import GradientDescent, Hybrid, kkt_check, resolve_starts
 from peelshape.algorithms.registry import make_algorithm
 from peelshape.geometry import DesignSpace
-from peelshape.problems.peel import ThreeObjectivePeelProblem, WeightedPeelProblem
+from peelshape.problems.peel import (RobustPeelProblem, ThreeObjectivePeelProblem,
+                                     WeightedPeelProblem)
 
 SPACE = DesignSpace(n_el_opt=10)
 BEST_4_2 = "studies/results/paper_4_2/best_design.csv"
@@ -176,3 +177,61 @@ def test_projected_start_keeps_the_geometry_with_the_least_change():
     span = fine.xu - fine.xl
     assert fine.is_feasible(y)
     assert np.linalg.norm((y - x) / span) < np.linalg.norm((r - x) / span)
+
+
+def test_the_problem_gives_the_humps_of_the_internal_energy_with_their_gradients(problem):
+    x = resolve_starts([{"uniform": [20.0, 140.0]}], SPACE)[0]
+    keys = ["F", "dF", "int_norm", "d_Pi_int_max", "humps", "d_humps"]
+    out = problem.evaluate(x[None], return_values_of=keys, humps=6, return_as_dictionary=True)
+    h, dh = out["humps"][0], out["d_humps"][0]
+    assert h.shape == (6,) and dh.shape == (6, SPACE.n_var)
+    # the first is the located maximum (at or above the samples' maximum, within 1e-4)
+    assert out["int_norm"][0] <= h[0] <= out["int_norm"][0] * (1 + 1e-4)
+    np.testing.assert_allclose(dh[0], out["d_Pi_int_max"][0] / problem.ref_max_internal_energy,
+                               rtol=1e-13)
+    real = h > h[0] - 0.5
+    assert np.all(np.diff(h[real]) <= 0)
+    # the empty slots: the lowest hump less 1 and no gradient (never active)
+    assert np.all(h[~real] == h[real][-1] - 1.0) and not np.any(dh[~real])
+    plain = problem.evaluate(x[None], return_values_of=["F", "dF"], return_as_dictionary=True)
+    assert np.array_equal(plain["dF"], out["dF"]) and "humps" not in plain
+    with pytest.raises(ValueError, match="humps requested without dF"):
+        problem.evaluate(x[None], return_values_of=["F"], humps=3)
+    with pytest.raises(ValueError, match="humps must be an integer >= 0, got 1.5"):
+        problem.evaluate(x[None], return_values_of=["F", "dF"], humps=1.5)
+
+
+def test_kkt_check_of_the_bound_formulation():
+    """At a design on the volume bound, grad f = -(0.3 a_1 + 0.7 a_2) - 2 grad V / V_max with
+    two active humps of gradients a_1, a_2: multipliers (0.3, 0.7) and 2, residual 0. With the
+    second hump 1e-2 below (inactive) the same point is not stationary."""
+    H = np.full(SPACE.n_nodes, 20.0)
+    W = np.full(SPACE.n_nodes, SPACE.V_max / (SPACE.length * 20.0))
+    x = SPACE.join(H, W)
+    span = SPACE.xu - SPACE.xl
+    rng = np.random.default_rng(2)
+    a = rng.standard_normal((3, SPACE.n_var))
+    gv = 2.0 * SPACE.volume_gradient(x) / SPACE.V_max * span
+    g = -(0.3 * a[0] + 0.7 * a[1]) - gv
+    k = kkt_check(SPACE, x, g, span, humps=(np.array([0.6, 0.6, 0.5]), a))
+    assert k["active"]["humps"] == 2 and k["active"]["volume"] == 1
+    assert k["relative_residual"] < 1e-9
+    assert k["volume_multiplier"] == pytest.approx(2.0, rel=1e-9)
+    assert k["grad_norm"] == pytest.approx(np.linalg.norm(g + a[0]), rel=1e-12)
+    k = kkt_check(SPACE, x, g, span, humps=(np.array([0.6, 0.59, 0.5]), a))
+    assert k["active"]["humps"] == 1 and k["relative_residual"] > 0.1
+
+
+def test_the_bound_formulation_runs_reports_and_refuses_other_problems(problem):
+    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 25, "bound_humps": 4}
+    alg = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
+    rep = alg.kkt_report()[0]
+    assert rep["evaluations"] <= 25 and rep["best_cost"] < rep["initial_cost"] - 0.05
+    assert rep["kkt"]["active"]["humps"] >= 1
+    assert 0.0 <= rep["kkt"]["relative_residual"] <= 1.0
+    assert SPACE.is_feasible(alg.best_x)
+    with pytest.raises(ValueError, match="bound_humps = 4 needs the weighted peel problem"):
+        GradientDescent(bound_humps=4).setup(RobustPeelProblem(SPACE, peel_angles=[60, 90],
+                                                               n_el_h=40, repair=False))
+    with pytest.raises(ValueError, match="bound_humps"):
+        GradientDescent(bound_humps=-1)

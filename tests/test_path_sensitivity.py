@@ -414,3 +414,45 @@ def test_an_interior_maximum_is_located_at_the_maximum_not_at_a_stationary_point
           - _located(d - h * v)["max_internal_energy"]) / (2 * h)
     gv = g["max_internal_energy"] @ v
     assert abs(gv - fd) <= 1e-5 * np.abs(g["max_internal_energy"] * v).sum()
+
+
+def _hump_errors(d, v, h=1e-6):
+    """Per hump of Pi_int(u) (``humps=12``): |g.v - central difference of the located hump|
+    (matched by its lift) / sum |g_i v_i|, and the humps' values and lifts."""
+    def humps(x):
+        s, model, Pc, rec, ctx = peel_with_states(x)
+        g, info = ps.path_sensitivities(ctx, rec, contact_energy_design_gradient(s, model),
+                                        s.solver.detach_fraction, Pc, humps=12)
+        return g, info["max_internal_energy_candidates"]
+    g, cands = humps(d)
+    values, grads = g["max_internal_energy_humps"]
+    lifts = [c[2] for c in cands][:len(values)]
+    plus, minus = humps(d + h * v)[1], humps(d - h * v)[1]
+    errs = []
+    for k, lift in enumerate(lifts):
+        p = min(plus, key=lambda c: abs(c[2] - lift))
+        m = min(minus, key=lambda c: abs(c[2] - lift))
+        assert abs(p[2] - lift) < 0.05 and abs(m[2] - lift) < 0.05    # the same hump
+        errs.append(abs(grads[k] @ v - (p[0] - m[0]) / (2 * h)) / np.abs(grads[k] * v).sum())
+    return np.array(errs), values, lifts, g
+
+
+def test_every_hump_of_the_internal_energy_has_its_gradient(monkeypatch):
+    """The polished 4.2 optimum: Pi_int(u) is a plateau of humps (9 within 1 %, spread over
+    u = 18 .. 127); each hump's gradient (``humps``, for the bound formulation) against central
+    differences of the located humps: observed <= 1.1e-7 of sum |g_i v_i| at h = 1e-6 (0.1 .. 0.4
+    with a flipped adjoint). The
+    highest is the maximum (value and gradient)."""
+    root = Path(__file__).resolve().parents[1]
+    best = np.genfromtxt(root / "studies/results/gradient_polish_4_2/best_design.csv",
+                         delimiter=",", names=True)
+    d = np.concatenate([best["H"], best["W"]])
+    v = d * np.random.default_rng(7).standard_normal(d.size)
+    errs, values, lifts, g = _hump_errors(d, v)
+    assert len(values) >= 5 and np.all(np.diff(values) <= 0)
+    assert values[-1] >= values[0] * (1 - ps.HUMP_WINDOW)
+    assert max(lifts) - min(lifts) > 50.0                # humps far apart on the path
+    assert np.array_equal(g["max_internal_energy_humps"][1][0], g["max_internal_energy"])
+    assert errs.max() <= 1e-6, errs
+    _flip_adjoint(monkeypatch)
+    assert _hump_errors(d, v)[0].max() > 1e-3

@@ -248,6 +248,11 @@ RESUME_CONFIGS = {
     "slsqp_restarts": ("optimize", "kind: optimize\nalgorithm: {name: slsqp, options: "
                                    "{n_starts: 2, restarts: 2, stall: 1}}\ngenerations: 3\n"
                                    "quick: {algorithm: {options: {max_evaluations: 4}}}\n"),
+    # the bound formulation: its t starts on the first answer's humps, replayed too
+    "slsqp_bound": ("optimize", "kind: optimize\nalgorithm: {name: slsqp, options: "
+                                "{n_starts: 2, bound_humps: 4, restarts: 2, stall: 1}}\n"
+                                "generations: 3\n"
+                                "quick: {algorithm: {options: {max_evaluations: 4}}}\n"),
     "hybrid": ("optimize", "kind: optimize\nalgorithm: {name: hybrid, options: {n_polish: 2}}"
                            "\ngenerations: 4\n"),
 }

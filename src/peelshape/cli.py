@@ -34,15 +34,13 @@ def prepare_kernels(say=print):
 
     Says so on the first run, which takes ~45 s; returns the seconds it took.
     """
-    from .simulate import PeelSetup, Solver, Strip, simulate
+    from .simulate import warm_kernels
 
     first = not _kernels_cached()
     if first:
         say("peelshape: compiling the numba peel kernels (first run only, about 45 s; cached "
             "for later runs) ...")
-    t0 = time.perf_counter()
-    simulate(PeelSetup(Strip.uniform(length=40.0), solver=Solver(n_elements=8, accuracy=1e-2)))
-    dt = time.perf_counter() - t0
+    dt = warm_kernels()
     if first:
         say(f"peelshape: kernels ready in {dt:.1f} s; rates and ETAs below leave this out")
     return dt

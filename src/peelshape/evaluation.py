@@ -122,7 +122,9 @@ def _exit_with_parent(parent_pid, interval=PARENT_POLL_S):
 
 
 def _init_worker(parent_pid=None):
-    """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good.
+    """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good,
+    and the numba kernels loaded (:func:`peelshape.simulate.warm_kernels`: the cost of a
+    value-and-gradient evaluation, measured in the workers, leaves the first call out).
 
     In a pool worker (``parent_pid`` given) also: exit when the parent dies
     (:func:`_exit_with_parent`), and ignore SIGINT and SIGTERM, which the parent handles (a
@@ -139,6 +141,9 @@ def _init_worker(parent_pid=None):
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
         _exit_with_parent(parent_pid)
+    from peelshape.simulate import warm_kernels
+
+    warm_kernels()
 
 
 def worker_initialised():

@@ -651,6 +651,17 @@ def contact_energy_design_gradient(setup, model):
     return g
 
 
+def warm_kernels():
+    """Compile (first run) or load from the cache every numba kernel of a peel and of its
+    sensitivities, by peeling a small strip; returns the seconds it took. A process calls it
+    before it times peels (the CLI, each pool worker): a kernel's first call otherwise lands
+    in the first peel's timing (0.75 s from the cache, ~45 s compiling)."""
+    t0 = time.perf_counter()
+    simulate(PeelSetup(Strip.uniform(length=40.0), solver=Solver(n_elements=8, accuracy=1e-2)),
+             sensitivities=True, humps=1)
+    return time.perf_counter() - t0
+
+
 def simulate(setup, sensitivities=False, humps=0):
     """Peel the strip of ``setup`` to detachment.
 

@@ -9,6 +9,9 @@ the peel problems (``dF``, docs/model.md §7) and the exact geometric constraint
   not differentiable at 0), with their exact Jacobian;
 - trial points are peeled even where they overshoot volume or curvature a little (the
   problem's ``peel_infeasible``; only designs that keep the geometry count as results);
+- with ``bound_humps = k``, the bound formulation of Pi_int^max (docs/model.md §7): an extra
+  variable t (last) in Psi instead of the normalised maximum, and the k highest humps of
+  Pi_int(u) as constraints ``hump_j <= t`` (the problem's ``humps``, ``d_humps``);
 - a design that does not detach (or whose sensitivities cannot be formed, ``grad_status`` 2)
   is told ``failed_value`` with a zero gradient: MMA and CCSAQ are conservative (a trial point
   above the approximation makes them shrink the step and try again: backtracking), SLSQP's

@@ -293,20 +293,33 @@ def _gradient_lines(grad):
     """The per-start table of a gradient run with its KKT check (docs/model.md §7)."""
     if not grad:
         return []
+    bound = any("humps" in (r.get("kkt") or {}).get("active", {}) for r in grad["starts"])
+    names = ("volume", "curvature_H", "curvature_W", "lower_bounds", "upper_bounds") + (
+        ("humps",) if bound else ())
+    text = ("design: |grad Psi| in the scaled variables, the residual of grad Psi + sum "
+            "lambda_i grad g_i = 0 over the active constraints (lambda >= 0, non-negative "
+            "least squares), the active volume / curvature / bound constraints.")
+    if bound:
+        from peelshape.algorithms.gradient import HUMP_ACTIVE
+
+        text = ("design, in the bound formulation (t >= every hump of Pi_int(u)): |grad Psi| "
+                "in the scaled variables, the residual of grad (Psi - Pi_int^max) + sum mu_j "
+                "grad hump_j + sum lambda_i grad g_i = 0 and 1 - sum mu_j = 0 over the active "
+                f"humps (within {HUMP_ACTIVE:g} of the highest) and constraints (mu, lambda >= 0, "
+                "non-negative least squares), the active volume / curvature / bound "
+                "constraints and humps.")
     lines = ["", "## Gradient runs", "",
              f"{grad['evaluations']} value-and-gradient evaluations, each "
-             f"{fmt(grad['cost_ratio'], 2)} peels ({grad['cost_ratio_measured_on']}). KKT check at each start's best "
-             "design: |grad Psi| in the scaled variables, the residual of grad Psi + sum "
-             "lambda_i grad g_i = 0 over the active constraints (lambda >= 0, non-negative "
-             "least squares), the active volume / curvature / bound constraints.", "",
+             f"{fmt(grad['cost_ratio'], 2)} peels ({grad['cost_ratio_measured_on']}). KKT "
+             f"check at each start's best {text}", "",
              "| start | initial Psi | best Psi | evaluations (failed) | nlopt | ‖grad‖ | "
-             "residual / ‖grad‖ | active V, H'', W'', lower, upper |",
+             "residual / ‖grad‖ | active V, H'', W'', lower, upper"
+             + (", humps |" if bound else " |"),
              "|---|---|---|---|---|---|---|---|"]
     for r in grad["starts"]:
         k = r.get("kkt") or {}
         a = k.get("active", {})
-        act = ", ".join(str(a.get(n, "-")) for n in ("volume", "curvature_H", "curvature_W",
-                                                     "lower_bounds", "upper_bounds"))
+        act = ", ".join(str(a.get(n, "-")) for n in names)
         lines.append(f"| {r['start']}: {r.get('label', '')} | {fmt(r['initial_cost'])} | "
                      f"{fmt(r['best_cost'])} | "
                      f"{r['evaluations']} ({r['failed_evaluations']}) | {r['outcome'] or '-'} "
