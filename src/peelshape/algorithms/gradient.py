@@ -98,6 +98,8 @@ class _TrialEvaluator(Evaluator):
 class _Start:
     """One local optimisation: its nlopt thread, its journal of answers, its outcome."""
 
+    best_told = None           # (a checkpoint written before the bound formulation)
+
     def __init__(self, index, x0, z0, restarts=0):
         self.index = index
         self.x0 = np.array(x0, dtype=float)
@@ -348,6 +350,8 @@ class GradientDescent(Algorithm):
 
     #: The problem must not repair (gradients are not defined through the repair).
     problem_repairs = False
+    #: (a checkpoint written before the option existed resumes without it)
+    bound_humps = 0
 
     def __init__(self, method="mma", starts=None, n_starts=1, max_evaluations=200,
                  xtol_rel=1e-6, ftol_rel=1e-9, failed_value=1e3, active_tol=1e-6,

@@ -936,7 +936,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         = ``(values (k,), gradients (k, n_var))``, highest first, k <= ``humps``. For a bound
         formulation of the maximum (``t >= every hump``): where several humps are nearly equal
         the maximum is a kink that one gradient does not describe. The gradient of
-        ``max_internal_energy`` is the same with or without.
+        ``max_internal_energy`` is the same with or without, unless a hump sampled between
+        :data:`MAX_CANDIDATES` and :data:`HUMP_WINDOW` below the largest is located above it
+        (then it is the located maximum's).
 
     Returns
     -------
