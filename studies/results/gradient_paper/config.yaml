@@ -4,8 +4,8 @@
 # source: studies/gradient_paper.yaml
 kind: family
 name: gradient_paper
-description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP from our GA''s optimum and
-  from a uniform strip, 200 evaluations per start.
+description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP (bound formulation of Pi_int^max)
+  from our GA''s optimum and from a uniform strip, 200 evaluations per start.
 
   '
 seed: 0
@@ -24,11 +24,16 @@ problem:
   W_max: 300.0
   H_curv_max: 0.0625
   W_curv_max: 0.4375
+  peel_angles: null
+  E_min: null
+  E_max: null
+  E_curv_max: null
   solver: {accuracy: null, du_max: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
-    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
+    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null,
+    peel_angle: null, tangential: null, stiction_stiffness: null, stiction_point: null}
 algorithm:
   name: slsqp
-  options: {max_evaluations: 200}
+  options: {max_evaluations: 200, bound_humps: 10}
 members:
 - name: cp0.1_cc0.1
   problem: {c_p: 0.1, c_c: 0.1}

@@ -2,8 +2,8 @@
 # Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
 # energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
 # source: studies/gradient_paper.yaml
-description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP from our GA''s optimum and
-  from a uniform strip, 200 evaluations per start.
+description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP (bound formulation of Pi_int^max)
+  from our GA''s optimum and from a uniform strip, 200 evaluations per start.
 
   '
 seed: 0
@@ -22,12 +22,18 @@ problem:
   W_max: 300.0
   H_curv_max: 0.0625
   W_curv_max: 0.4375
+  peel_angles: null
+  E_min: null
+  E_max: null
+  E_curv_max: null
   solver: {accuracy: null, du_max: null, tolerance: null, u_max: null, max_steps: null, max_newton: null,
-    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null}
+    section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null,
+    peel_angle: null, tangential: null, stiction_stiffness: null, stiction_point: null}
 algorithm:
   name: slsqp
   options:
     max_evaluations: 200
+    bound_humps: 10
     starts:
     - studies/results/paper_4_3_weights/cp0.1_cc10/best_design.csv
     - uniform: [20, 150]
