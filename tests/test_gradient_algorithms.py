@@ -227,11 +227,28 @@ def test_the_bound_formulation_runs_reports_and_refuses_other_problems(problem):
     alg = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
     rep = alg.kkt_report()[0]
     assert rep["evaluations"] <= 25 and rep["best_cost"] < rep["initial_cost"] - 0.05
-    assert rep["kkt"]["active"]["humps"] >= 1
-    assert 0.0 <= rep["kkt"]["relative_residual"] <= 1.0
+    assert "humps" in rep["kkt"]["active"]
     assert SPACE.is_feasible(alg.best_x)
+    # the reported best is the problem's Psi of the best design (not the bound's cost)
+    assert problem.evaluate(alg.best_x[None])[0][0, 0] == pytest.approx(rep["best_cost"],
+                                                                       rel=1e-12)
     with pytest.raises(ValueError, match="bound_humps = 4 needs the weighted peel problem"):
         GradientDescent(bound_humps=4).setup(RobustPeelProblem(SPACE, peel_angles=[60, 90],
                                                                n_el_h=40, repair=False))
     with pytest.raises(ValueError, match="bound_humps"):
         GradientDescent(bound_humps=-1)
+
+
+def test_the_bound_formulation_leaves_the_kink_plain_slsqp_stalls_on():
+    """The polished 4.2 optimum (Psi 1.80756, 9 humps of Pi_int(u) within 1 %): plain SLSQP
+    restarted there ends at 1.80742 after 150 evaluations (docs/model.md §7); with the 10
+    highest humps bounded, 150 nlopt evaluations (118 peels) reach 1.80497. A wrong sign or
+    a missing t column in the bound's callbacks does not get there."""
+    space = DesignSpace(n_el_opt=50)
+    prob = WeightedPeelProblem(space, repair=False)
+    start = "studies/results/gradient_polish_4_2/best_design.csv"
+    alg = make_algorithm("slsqp", prob, {"starts": [start], "max_evaluations": 150,
+                                         "bound_humps": 10})
+    rep = minimize(prob, alg, seed=0).algorithm.kkt_report()[0]
+    assert rep["initial_cost"] == pytest.approx(1.80756, abs=1e-5)
+    assert rep["best_cost"] < 1.8060

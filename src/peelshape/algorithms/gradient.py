@@ -85,6 +85,8 @@ class _TrialEvaluator(Evaluator):
     gradient (SLSQP's full steps overshoot the bilinear volume by up to ~1e-2); ``humps``: the
     bound formulation's humps of Pi_int^max too."""
 
+    humps = 0                  # (a checkpoint written before the bound formulation)
+
     def __init__(self, humps=0, **kwargs):
         super().__init__(**kwargs)
         self.humps = int(humps)
@@ -189,13 +191,15 @@ class _Start:
                     grad[:, nz] = -1.0
 
             opt.add_inequality_mconstraint(humps, np.zeros(bound))
-            code = None
+            code, message = None, ""
             try:                        # t starts on the highest hump of the start
                 h0 = answer_at(self.z0)[2]
             except nlopt.ForcedStop:
                 code = -5
+            except Exception as exc:  # noqa: BLE001 - handed to the main thread, raised there
+                code, message = "error", f"{type(exc).__name__}: {exc}"
             if code is not None:
-                self._ask.put(("done", code, ""))
+                self._ask.put(("done", code, message))
                 return
             top = float(np.max(h0))
             t0 = top if top > 0 else 1.0
@@ -277,7 +281,10 @@ class _Start:
         if len(self.journal) == 1 and self.n_before == 0:
             self.initial = None if failed else float(f)
         n = self.n_before + len(self.journal)
-        self.stopped = bool(stall and self.best is not None and n - 1 - self.best[2] >= stall
+        # (counted from the segment's start at the latest: a restarted segment's first point
+        # is the best design again, which does not improve on itself)
+        since = n - 1 - max(self.best[2], self.n_before) if self.best is not None else 0
+        self.stopped = bool(stall and self.best is not None and since >= stall
                             and self.restarts_left > 0)
         # a stalled segment is stopped (ForcedStop) after this answer, to restart from its best
         self._tell.put(None if self.stopped else told)
@@ -345,7 +352,11 @@ class GradientDescent(Algorithm):
         ``hump_j <= t``. Where several humps are nearly equal (an optimum of the min-max
         levels them) Psi has a kink that one gradient does not describe, and SLSQP stalls on
         it; with the bound, the kink is a set of smooth active constraints. Costs and bests
-        are still the problem's Psi. The journal holds k gradients per evaluation.
+        are still the problem's Psi. The journal holds k gradients per evaluation. Constraint
+        j is the j-th highest hump at each point (not a hump followed along the path): where
+        two humps swap their order, the slots swap their functions. nlopt's evaluations
+        count ``max_evaluations``; a point it asks again at once (objective and constraints,
+        or a repeat) is answered without a peel, so a start may end with fewer peels.
     """
 
     #: The problem must not repair (gradients are not defined through the repair).

@@ -1116,6 +1116,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                 v_c = (float(ctx.assemble(q, False)[2]) if kind == "int"
                        else float(R_c[PRESCRIBED]))
                 found.append((v_c, "end (gradual)", u_c, end_gradient))
+            elif not inner and humps and kind == "int" and (
+                    values[ki] < best - MAX_CANDIDATES * abs(best)):
+                continue            # a hump of the wider window with no gradient: not bounded
             elif not inner:
                 raise NotImplementedError(
                     f"the maximum sits at state {ki} (u = {u[ki]:.6g}), a branch end that is "
