@@ -651,6 +651,13 @@ def contact_energy_design_gradient(setup, model):
     return g
 
 
+def check_humps(humps):
+    """``humps`` (of :func:`simulate` and the peel problems' evaluation) checked: an integer
+    >= 0, else ValueError naming it."""
+    if isinstance(humps, bool) or not isinstance(humps, numbers.Integral) or humps < 0:
+        raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
+
+
 def warm_kernels():
     """Compile (first run) or load from the cache every numba kernel of a peel and of its
     sensitivities, by peeling a small strip; returns the seconds it took. A process calls it
@@ -685,8 +692,7 @@ def simulate(setup, sensitivities=False, humps=0):
     """
     if sensitivities:
         check_sensitivity_setup(setup)
-    if isinstance(humps, bool) or not isinstance(humps, int) or humps < 0:
-        raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
+    check_humps(humps)
     if humps and not sensitivities:
         raise ValueError("humps needs sensitivities=True")
     t0 = time.perf_counter()

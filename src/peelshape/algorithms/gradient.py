@@ -284,8 +284,7 @@ class _Start:
         # (counted from the segment's start at the latest: a restarted segment's first point
         # is the best design again, which does not improve on itself)
         since = n - 1 - max(self.best[2], self.n_before) if self.best is not None else 0
-        self.stopped = bool(stall and self.best is not None and since >= stall
-                            and self.restarts_left > 0)
+        self.stopped = bool(stall and since >= stall and self.restarts_left > 0)
         # a stalled segment is stopped (ForcedStop) after this answer, to restart from its best
         self._tell.put(None if self.stopped else told)
 

@@ -83,7 +83,7 @@ from peelshape.evaluation import SerialRunner, limit_threads
 from peelshape.geometry import DesignSpace
 from peelshape.operators.kernels import repair_designs
 from peelshape.simulate import (COLUMNS, Adhesion, PeelSetup, PeelWarning, Solver, Strip,
-                                check_sensitivity_setup, simulate)
+                                check_humps, check_sensitivity_setup, simulate)
 
 __all__ = [
     "FAILED_COST",
@@ -590,8 +590,7 @@ class PeelProblem(Problem):
         X = np.asarray(X, dtype=float)
         m = len(X)
         want_dF, want_dG = "dF" in out, "dG" in out
-        if isinstance(humps, bool) or not isinstance(humps, numbers.Integral) or humps < 0:
-            raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
+        check_humps(humps)
         if humps and not want_dF:
             raise ValueError("humps requested without dF (the humps come with gradients)")
         finite = np.all(np.isfinite(X), axis=1)
