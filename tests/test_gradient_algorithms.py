@@ -192,9 +192,12 @@ def test_the_problem_gives_the_humps_of_the_internal_energy_with_their_gradients
     real = h > h[0] - 0.5
     assert np.all(np.diff(h[real]) <= 0)
     # the empty slots: the lowest hump less 1 and no gradient (never active)
-    assert np.all(h[~real] == h[real][-1] - 1.0) and not np.any(dh[~real])
+    # (computed as (v - ref) / ref: the last bit depends on the CPU, never compare with ==)
+    np.testing.assert_allclose(h[~real], h[real][-1] - 1.0, rtol=0, atol=1e-12)
+    assert not np.any(dh[~real])
     plain = problem.evaluate(x[None], return_values_of=["F", "dF"], return_as_dictionary=True)
-    assert np.array_equal(plain["dF"], out["dF"]) and "humps" not in plain
+    np.testing.assert_allclose(plain["dF"], out["dF"], rtol=1e-12, atol=1e-15)
+    assert "humps" not in plain
     with pytest.raises(ValueError, match="humps requested without dF"):
         problem.evaluate(x[None], return_values_of=["F"], humps=3)
     with pytest.raises(ValueError, match="humps must be an integer >= 0, got 1.5"):
