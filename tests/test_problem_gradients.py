@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from peelshape.geometry import DesignSpace
-from peelshape.problems.peel import (FAILED_COST, GRAD_EXACT, GRAD_NONE, STATUS_DETACHED,
-                                     STATUS_SKIPPED, ThreeObjectivePeelProblem,
-                                     WeightedPeelProblem)
+from peelshape.problems.peel import (FAILED_COST, GRAD_APPROX, GRAD_EXACT, GRAD_FAILED,
+                                     GRAD_NONE, STATUS_DETACHED, STATUS_SKIPPED,
+                                     ThreeObjectivePeelProblem, WeightedPeelProblem)
 
 SPACE = DesignSpace(n_el_opt=10)
 N = SPACE.n_nodes
@@ -20,9 +20,9 @@ X0 = np.concatenate([H0, W0])
 TIGHT = {"accuracy": 1e-7}
 
 
-def values(problem, X, keys):
+def values(problem, X, keys, **kwargs):
     out = problem.evaluate(np.atleast_2d(X), return_values_of=list(keys),
-                           return_as_dictionary=True)
+                           return_as_dictionary=True, **kwargs)
     return out
 
 
@@ -90,15 +90,68 @@ def test_the_pair_form_has_the_same_feasible_set_and_CV():
     assert cv(Ga)[0] == 0 and np.all(cv(Ga)[1:] > 0)
 
 
-def test_designs_that_do_not_detach_get_a_finite_zero_gradient_and_the_failed_flag(weighted):
+def test_designs_without_a_gradient_get_nan_by_default_and_zero_when_flagged(weighted):
+    """A plain pymoo call cannot take a missing gradient for a zero one: NaN where there is
+    none (not peeled, not detached); the optimisers' flagged mode gives 0 and grad_status."""
     skipped = X0 * 1.2                               # over the volume: not peeled
     bad = np.full_like(X0, np.nan)
-    out = values(weighted, np.stack([X0, skipped, bad]), ["F", "dF", "G", "dG"])
-    assert np.all(np.isfinite(out["dF"])) and np.all(np.isfinite(out["dG"]))
+    X = np.stack([X0, skipped, bad])
+    out = values(weighted, X, ["F", "dF", "G", "dG"])
+    assert np.all(np.isfinite(out["dF"][0])) and np.all(np.isnan(out["dF"][1:]))
+    assert np.all(np.isnan(out["d_Pi_ext"][1:])) and np.all(np.isfinite(out["dG"]))
     assert list(out["grad_status"]) == [GRAD_EXACT, GRAD_NONE, GRAD_NONE]
     assert out["status"][1] == STATUS_SKIPPED and out["F"][1, 0] == FAILED_COST
-    assert np.all(out["dF"][1:] == 0.0)
     assert np.all(np.maximum(out["G"][1:], 0).sum(axis=1) > 0)
+    flagged = values(weighted, X, ["F", "dF"], failed_gradients="zero")
+    assert np.all(flagged["dF"][1:] == 0.0)
+    np.testing.assert_allclose(flagged["dF"][0], out["dF"][0], rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="failed_gradients must be one of"):
+        values(weighted, X0, ["F", "dF"], failed_gradients="skip")
+
+
+def test_a_failed_sensitivity_is_status_2_counted_and_never_a_zero_gradient(monkeypatch):
+    """grad_status 2: the peel detached (F is its Psi), its sensitivities could not be formed
+    (here forced: the fold's refinement raises). dF is NaN (flagged: 0), the failure is
+    counted with its message; the optimisers treat such a point as one without a gradient."""
+    import peelshape.solve.sensitivity as sens
+
+    problem = WeightedPeelProblem(SPACE, n_el_h=40, constraints="pairs")
+    good = values(problem, X0, ["F", "dF"])
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("the fold was not located (forced)")
+
+    monkeypatch.setattr(sens, "path_sensitivities", fail)
+    out = values(problem, X0, ["F", "dF"])
+    assert out["grad_status"][0] == GRAD_FAILED and out["status"][0] == STATUS_DETACHED
+    np.testing.assert_allclose(out["F"], good["F"], rtol=1e-14)
+    assert np.all(np.isnan(out["dF"]))
+    assert problem.n_gradient_failures == 1
+    assert "the fold was not located (forced)" in problem.gradient_messages[0]
+    flagged = values(problem, X0, ["F", "dF"], failed_gradients="zero")
+    assert flagged["grad_status"][0] == GRAD_FAILED and np.all(flagged["dF"] == 0.0)
+
+
+def test_an_approximate_gradient_is_status_3_and_counted(monkeypatch):
+    """A dropped location term (here added to the count of a real evaluation): grad_status 3,
+    the gradient kept, the approximation counted per evaluation and by kind."""
+    import peelshape.solve.sensitivity as sens
+
+    real = sens.path_sensitivities
+
+    def approximate(*args, **kwargs):
+        grads, info = real(*args, **kwargs)
+        info["dropped_location_terms"] += 1
+        return grads, info
+
+    problem = WeightedPeelProblem(SPACE, n_el_h=40, constraints="pairs")
+    exact = values(problem, X0, ["F", "dF"])
+    monkeypatch.setattr(sens, "path_sensitivities", approximate)
+    out = values(problem, X0, ["F", "dF"])
+    assert out["grad_status"][0] == GRAD_APPROX and out["grad_approximations"][0] == 1
+    np.testing.assert_allclose(out["dF"], exact["dF"], rtol=1e-13)
+    assert problem.n_approximate_gradients == 1
+    assert problem.gradient_approximations["dropped_location_terms"] == 1
 
 
 def test_gradients_are_refused_where_they_are_not_defined():
@@ -112,11 +165,13 @@ def test_gradients_are_refused_where_they_are_not_defined():
         WeightedPeelProblem(SPACE, n_el_h=40, constraints="abs2")
 
 
-def test_a_peel_that_fails_its_budget_gets_a_finite_zero_gradient():
+def test_a_peel_that_fails_its_budget_has_no_gradient():
     """u_max = 60: the reference strip detaches (u_inf 53), X0 does not (u_inf 73)."""
     problem = WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"u_max": 60.0},
                                   constraints="pairs")
     out = values(problem, X0, ["F", "dF", "G", "dG"])
     assert out["status"][0] == 1 and out["grad_status"][0] == GRAD_NONE
-    assert out["F"][0, 0] == FAILED_COST and np.all(out["dF"] == 0.0)
+    assert out["F"][0, 0] == FAILED_COST and np.all(np.isnan(out["dF"]))
     assert out["G"][0, -1] > 0
+    flagged = values(problem, X0, ["F", "dF"], failed_gradients="zero")
+    assert np.all(flagged["dF"] == 0.0)

@@ -555,6 +555,9 @@ class PeelResult:
     #: the nodal design ``(H_1..H_n, W_1..W_n)``, each shape (2n,); None otherwise and for a
     #: peel that failed; with ``humps``, also ``max_internal_energy_humps`` (values, gradients)
     sensitivities: dict | None = None
+    #: with sensitivities: the approximations they hold, counted
+    #: (:data:`peelshape.solve.sensitivity.APPROXIMATIONS` -> int; all 0: exact), None without
+    sensitivity_approximations: dict | None = None
     #: wall time (s) of the peel (model, path; with sensitivities also keeping the states) and
     #: of forming the sensitivities (0.0 without), measured in this call
     seconds: tuple = (0.0, 0.0)
@@ -678,7 +681,9 @@ def simulate(setup, sensitivities=False, humps=0):
     With ``sensitivities`` (strips given by nodal values, potential contact forces) the
     result's ``sensitivities`` holds the gradients of its outputs w.r.t. the nodal design
     (:mod:`peelshape.solve.sensitivity` gives the formulation); None if the peel failed, or,
-    with a :class:`PeelWarning` saying why, if a fold or maximum could not be located.
+    with a :class:`PeelWarning` saying why, if a fold or maximum could not be located; the
+    approximations they hold are counted in ``sensitivity_approximations`` (a dropped location
+    term, a lost maximum, ...: :data:`peelshape.solve.sensitivity.APPROXIMATIONS`).
     ``humps`` (with ``sensitivities``): also the ``humps`` highest local maxima of the path's
     internal energy with their gradients, ``sensitivities["max_internal_energy_humps"] =
     (values (k,), gradients (k, n_var))`` (the bound formulation of a gradient optimiser;
@@ -699,18 +704,19 @@ def simulate(setup, sensitivities=False, humps=0):
     model = build_model(setup)
     Pc = contact_energy(setup, model)
     rec = run_peel(model, setup.solver, Pc, setup.snapshot_u, keep_states=sensitivities)
-    grads = None
+    grads = approximations = None
     t1 = time.perf_counter()
     if sensitivities and rec.status == "detached":
-        from .solve.sensitivity import PathContext, path_sensitivities
+        from .solve.sensitivity import APPROXIMATIONS, PathContext, path_sensitivities
 
         ctx = PathContext.of(model, setup.strip.height, setup.strip.width,
                              setup.solver.end_rotation, setup.solver.tolerance,
                              setup.strip.modulus)
         try:
-            grads, _ = path_sensitivities(ctx, rec,
-                                          contact_energy_design_gradient(setup, model),
-                                          setup.solver.detach_fraction, Pc, humps=humps)
+            grads, info = path_sensitivities(ctx, rec,
+                                             contact_energy_design_gradient(setup, model),
+                                             setup.solver.detach_fraction, Pc, humps=humps)
+            approximations = {k: int(info[k]) for k in APPROXIMATIONS}
         except (RuntimeError, NotImplementedError) as e:
             warnings.warn(f"no sensitivities for this peel: {e}", PeelWarning, stacklevel=2)
     snaps = []
@@ -731,4 +737,5 @@ def simulate(setup, sensitivities=False, humps=0):
         max_peel_force=float(rec.max_peel_force),
         status=rec.status, reason=rec.reason, n_steps=rec.n_steps, n_snaps=rec.n_snaps,
         n_newton=rec.n_newton, n_relax=rec.n_relax, n_rejected=rec.n_rejected,
-        sensitivities=grads, seconds=(t1 - t0, time.perf_counter() - t1))
+        sensitivities=grads, sensitivity_approximations=approximations,
+        seconds=(t1 - t0, time.perf_counter() - t1))

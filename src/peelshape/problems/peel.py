@@ -40,16 +40,23 @@ n_var) is the exact design gradient of F (docs/model.md §7: the path sensitivit
 n_ieq_constr, n_var) holds the exact Jacobian of the geometric columns (volume, curvature; in
 the ``abs`` form one-sided where a second difference is 0) and 0 in the peel column. With dF
 the extra keys ``grad_status`` (:data:`GRAD_EXACT` 0, :data:`GRAD_NONE` 1: not detached or not
-peeled, :data:`GRAD_FAILED` 2: detached, sensitivities not formed) and ``d_Pi_ext``,
-``d_Pi_int_max``, ``d_Pi_c``, ``d_u_inf`` (m, n_var) are set; dF is 0.0, never NaN, wherever
-``grad_status != 0``, and the failed flag (CV > 0, status 1) marks the designs that did not
-detach. Gradients are not defined through the repair (``repair=True`` refuses dF).
+peeled, :data:`GRAD_FAILED` 2: detached, sensitivities not formed, :data:`GRAD_APPROX` 3: the
+gradient holds an approximation, ``grad_approximations`` (m,) counts them), ``d_Pi_ext``,
+``d_Pi_int_max``, ``d_Pi_c``, ``d_u_inf`` (m, n_var) are set. Where there is no gradient
+(status 1 or 2) dF and the ``d_*`` keys are NaN: a plain pymoo call cannot take a missing
+gradient for a zero one. The optimisers ask for the flagged mode,
+``evaluate(..., failed_gradients="zero")``: 0.0 there, never NaN, and ``grad_status`` says
+which; the failed flag (CV > 0, status 1) marks the designs that did not detach.
+``evaluate(..., accuracy=a)`` peels the designs, and normalises them by the reference strip,
+at the peel accuracy ``a`` instead of the problem's (an optimiser's accuracy continuation).
+Gradients are not defined through the repair (``repair=True`` refuses dF).
 ``evaluate(X, return_values_of=[..., "dF"], humps=k)`` (k >= 1) also sets ``humps`` (m, k):
 the k highest local maxima of the normalised Pi_int(u) (the located candidates of Pi_int^max,
 highest first; the first is the maximum whose gradient is in ``d_Pi_int_max``) and
 ``d_humps`` (m, k, n_var) their gradients: a bound formulation ``t >= every hump`` for
 optimisers (where humps are nearly equal, Pi_int^max is a kink). Slots without a hump hold
-the lowest hump less 1 (never active) and a zero gradient; 0.0 wherever ``grad_status != 0``.
+the lowest hump less 1 (never active) and a zero gradient; NaN (flagged mode: 0.0) where there
+is no gradient.
 
 Every design that did not detach therefore has ``CV > 0``. Non-finite genomes are skipped,
 their geometric columns set to 1.0: G, F and every extra key are finite for every
@@ -90,6 +97,8 @@ __all__ = [
     "GRAD_EXACT",
     "GRAD_NONE",
     "GRAD_FAILED",
+    "GRAD_APPROX",
+    "FAILED_GRADIENTS",
     "CONSTRAINT_FORMS",
     "GRADIENT_KEYS",
     "STATUS_DETACHED",
@@ -118,8 +127,16 @@ FAILED_COST = 1e6
 #: ``out["grad_status"]`` codes (only when dF is requested): the gradient is exact; there is
 #: none because the design did not detach (or was not peeled); the design detached but its
 #: sensitivities could not be formed (a fold or maximum not located; counted in
-#: ``problem.n_gradient_failures``). dF is 0.0 wherever it is not exact (never NaN).
-GRAD_EXACT, GRAD_NONE, GRAD_FAILED = 0, 1, 2
+#: ``problem.n_gradient_failures``); the gradient holds an approximation (a dropped location
+#: term, a lost maximum, ...: ``out["grad_approximations"]`` counts them, and
+#: ``problem.gradient_approximations`` over the problem's life). Where there is no gradient
+#: (status 1 or 2) dF is NaN by default; ``evaluate(..., failed_gradients="zero")`` (the
+#: optimisers' flagged mode) gives 0.0 there instead, never NaN, and the caller reads
+#: ``grad_status``.
+GRAD_EXACT, GRAD_NONE, GRAD_FAILED, GRAD_APPROX = 0, 1, 2, 3
+
+#: ``evaluate(..., failed_gradients=...)``: what dF holds where there is no gradient.
+FAILED_GRADIENTS = ("nan", "zero")
 
 #: Forms of the curvature constraints in G: ``|d_i| <= b`` (one column each, the paper's) or
 #: the linear pairs ``+-d_i <= b`` (two columns each; for gradient methods).
@@ -293,6 +310,8 @@ def peel_design(job):
         record["gradients"] = grads
         if grads is None:
             record["gradient_error"] = why
+        else:
+            record["approximations"] = dict(result.sensitivity_approximations or {})
     return record
 
 
@@ -547,12 +566,21 @@ class PeelProblem(Problem):
         re-peeled): :meth:`job` (the robust problem: its worst direction)."""
         return self.job(x)
 
-    def job(self, x, gradients=False, humps=0):
-        """The :class:`PeelJob` of one genome ``x``, shape (n_var,)."""
+    def options_at(self, accuracy=None):
+        """The solver options of the peels, with ``accuracy`` instead of the problem's (None:
+        the problem's own)."""
+        if accuracy is None:
+            return dict(self.solver_options)
+        return {**self.solver_options, "accuracy": float(accuracy)}
+
+    def job(self, x, gradients=False, humps=0, solver_options=None):
+        """The :class:`PeelJob` of one genome ``x``, shape (n_var,); ``solver_options``: other
+        options than the problem's (:meth:`options_at`)."""
         H, W, *E = self.design_space.split(x)
+        opts = self.solver_options if solver_options is None else solver_options
         return PeelJob(tuple(float(v) for v in H), tuple(float(v) for v in W),
                        float(self.design_space.length), self.contact_length, self.n_el_h,
-                       dict(self.solver_options), bool(gradients),
+                       dict(opts), bool(gradients),
                        tuple(float(v) for v in E[0]) if E else None, int(humps))
 
     def _geometric(self, X):
@@ -565,6 +593,10 @@ class PeelProblem(Problem):
     #: Peels of this problem whose sensitivities could not be formed (``grad_status`` 2).
     n_gradient_failures = 0
     gradient_messages = ()
+    #: Peels whose gradient holds an approximation (``grad_status`` 3), and the approximations
+    #: by kind (:data:`peelshape.solve.sensitivity.APPROXIMATIONS` -> count).
+    n_approximate_gradients = 0
+    gradient_approximations = {}
     #: Wall time (s) summed over the detached value-and-gradient evaluations: the peels and
     #: the sensitivities (``PeelResult.seconds``; measured in the workers).
     gradient_seconds = (0.0, 0.0)
@@ -581,11 +613,14 @@ class PeelProblem(Problem):
 
     # ---- evaluation -----------------------------------------------------------------------
 
-    def _evaluate(self, X, out, *args, peel_infeasible=False, humps=0, **kwargs):
+    def _evaluate(self, X, out, *args, peel_infeasible=False, humps=0, accuracy=None,
+                  failed_gradients="nan", **kwargs):
         # X: (m, n_var) -> F (m, n_obj), G (m, n_constr + 1), extra keys (m,), X_eval (m, n_var)
         # peel_infeasible (evaluate(..., peel_infeasible=True)): peel designs in the box whose
         # volume or curvature is violated too (G shows the violation); for gradient methods'
-        # trial points
+        # trial points. accuracy: the peels' (and the reference's) accuracy instead of the
+        # problem's (an optimiser's accuracy continuation). failed_gradients: what dF holds
+        # where there is no gradient (FAILED_GRADIENTS; module docstring)
         space = self.design_space
         X = np.asarray(X, dtype=float)
         m = len(X)
@@ -593,6 +628,12 @@ class PeelProblem(Problem):
         check_humps(humps)
         if humps and not want_dF:
             raise ValueError("humps requested without dF (the humps come with gradients)")
+        if failed_gradients not in FAILED_GRADIENTS:
+            raise ValueError(f"failed_gradients must be one of {FAILED_GRADIENTS}, got "
+                             f"{failed_gradients!r}")
+        options = self.options_at(accuracy)
+        ref = self.reference if accuracy is None else reference_energies(
+            float(space.length), self.n_el_h, options)
         finite = np.all(np.isfinite(X), axis=1)
         if want_dF and np.any(finite):
             self._check_gradients(X[np.flatnonzero(finite)[0]])
@@ -614,12 +655,13 @@ class PeelProblem(Problem):
         n_newton = np.zeros(m, dtype=int)
         grads = {key: np.zeros((m, self.n_var)) for key in GRADIENT_KEYS}
         grad_status = np.full(m, GRAD_NONE, dtype=int)
+        n_approx = np.zeros(m, dtype=int)
         hump_values, hump_grads = np.zeros((m, humps)), np.zeros((m, humps, self.n_var))
         idx = np.flatnonzero(to_peel)
         if len(idx):
             runner = self.runner if self.runner is not None else SerialRunner()
             records = runner.map(peel_design,
-                                 [self.job(X_eval[i], want_dF, humps) for i in idx])
+                                 [self.job(X_eval[i], want_dF, humps, options) for i in idx])
             for i, rec in zip(idx, records):
                 status[i] = rec["status"]
                 if rec["status"] == STATUS_DEFECT:
@@ -635,20 +677,23 @@ class PeelProblem(Problem):
                         grad_status[i] = GRAD_FAILED
                         self._count_gradient_failure(rec["gradient_error"])
                     else:
-                        grad_status[i] = GRAD_EXACT
+                        approx = rec.get("approximations") or {}
+                        n_approx[i] = sum(approx.values())
+                        grad_status[i] = GRAD_APPROX if n_approx[i] else GRAD_EXACT
+                        self._count_approximations(approx)
                         for key in grads:
                             grads[key][i] = rec["gradients"][key]
                         if humps:
                             v, g = rec["humps"]
-                            hump_values[i] = v[-1] - self.ref_max_internal_energy
+                            hump_values[i] = v[-1] - ref[1]
                             hump_values[i, :len(v)] = v
                             hump_grads[i, :len(v)] = g
 
         ok = status == STATUS_DETACHED
         norm = {
-            "ext_norm": np.where(ok, raw["Pi_ext"] / self.ref_external_work, 0.0),
-            "int_norm": np.where(ok, raw["Pi_int_max"] / self.ref_max_internal_energy, 0.0),
-            "c_norm": np.where(ok, raw["Pi_c"] / self.ref_contact_energy, 0.0),
+            "ext_norm": np.where(ok, raw["Pi_ext"] / ref[0], 0.0),
+            "int_norm": np.where(ok, raw["Pi_int_max"] / ref[1], 0.0),
+            "c_norm": np.where(ok, raw["Pi_c"] / ref[2], 0.0),
         }
         F = np.full((m, self.n_obj), FAILED_COST)
         if np.any(ok):
@@ -664,25 +709,24 @@ class PeelProblem(Problem):
             grad_status[bad] = GRAD_NONE
         if want_dF:
             dF = np.zeros((m, self.n_obj, self.n_var))
-            good = grad_status == GRAD_EXACT
+            good = (grad_status == GRAD_EXACT) | (grad_status == GRAD_APPROX)
             if np.any(good):
-                ref = self.reference
                 dF[good] = self._objective_gradients(
                     norm["ext_norm"][good], norm["int_norm"][good], norm["c_norm"][good],
                     grads["Pi_ext"][good] / ref[0], grads["Pi_int_max"][good] / ref[1],
                     grads["Pi_c"][good] / ref[2])
             bad = good & ~np.all(np.isfinite(dF), axis=(1, 2))
             dF[bad], grad_status[bad] = 0.0, GRAD_FAILED
+            keep = (grad_status == GRAD_EXACT) | (grad_status == GRAD_APPROX)
+            none = np.nan if failed_gradients == "nan" else 0.0
             if humps:
-                keep = grad_status == GRAD_EXACT
-                out["humps"] = np.where(keep[:, None],
-                                        hump_values / self.ref_max_internal_energy, 0.0)
-                out["d_humps"] = np.where(keep[:, None, None],
-                                          hump_grads / self.ref_max_internal_energy, 0.0)
-            out["dF"] = dF
+                out["humps"] = np.where(keep[:, None], hump_values / ref[1], none)
+                out["d_humps"] = np.where(keep[:, None, None], hump_grads / ref[1], none)
+            out["dF"] = np.where(keep[:, None, None], dF, none)
             out["grad_status"] = grad_status
+            out["grad_approximations"] = n_approx
             for key in GRADIENT_KEYS:
-                out[f"d_{key}"] = grads[key]
+                out[f"d_{key}"] = np.where(keep[:, None], grads[key], none)
         if want_dG:
             dG = np.zeros((m, self.n_ieq_constr, self.n_var))
             if jacobian is not None:
@@ -711,6 +755,14 @@ class PeelProblem(Problem):
         """Gradients of :meth:`_objectives`: values (k,), their gradients (k, n_var) ->
         (k, n_obj, n_var)."""
         raise NotImplementedError
+
+    def _count_approximations(self, approx):
+        if any(approx.values()):
+            totals = dict(self.gradient_approximations)
+            for key, n in approx.items():
+                totals[key] = totals.get(key, 0) + int(n)
+            self.gradient_approximations = totals
+            self.n_approximate_gradients += 1
 
     def _count_gradient_failure(self, message):
         self.n_gradient_failures += 1

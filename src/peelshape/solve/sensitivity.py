@@ -155,11 +155,19 @@ HUMP_WINDOW = 1e-2
 #: Where the Hermite cubic of two samples shows a hidden pair of extrema the slope is also
 #: evaluated at this many evenly spaced points between them (:func:`interior_maxima`).
 HIDDEN_SCAN = 7
+#: The approximations :func:`path_sensitivities` counts in its ``info`` (each makes a gradient
+#: approximate, ``grad_status`` 3 of the problems): a real partial snap whose location term is
+#: dropped (its fold, or its landing at the fold's lift, not found; below LOST_FOLD Pi_c),
+#: among them those whose landing was not found, a maximum between the samples whose
+#: bracket lost the branch (``scan_maxima``), a hump of the bound formulation's window left
+#: out for want of a gradient.
+APPROXIMATIONS = ("dropped_location_terms", "unlanded_snaps", "lost_maxima",
+                  "humps_without_gradient")
 #: Outputs with a gradient (PeelResult attribute names).
 OUTPUTS = ("external_work", "max_internal_energy", "contact_energy", "u_detach",
            "max_peel_force")
 
-__all__ = ["OUTPUTS", "Fold", "PathContext", "Tangent", "equilibrium_at", "fixed_lift_derivative",
+__all__ = ["APPROXIMATIONS", "OUTPUTS", "Fold", "PathContext", "Tangent", "equilibrium_at", "fixed_lift_derivative",
            "fold_state_derivative", "path_sensitivities", "peel_force_derivative",
            "refine_fold", "refine_interior_maximum"]
 
@@ -959,7 +967,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
     Q, u, P, br = rec.states, rec.u, rec.peel_force, rec.branch
     n_rec = len(u) if rec.landing is None else rec.landing
     info = {"folds": [], "spurious_snaps": 0, "max_internal_energy": None,
-            "max_peel_force": None}
+            "max_peel_force": None, **{k: 0 for k in APPROXIMATIONS}}
     folds = {}                       # index of the last state before a fold -> Fold
 
     g_ext = -ctx.energy_gradient(Q[0], P[0])
@@ -971,8 +979,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
         i0, i1 = starts[first], starts[last]
         u_s = rec.snaps[first][0]
         fold = landing = None
-        if (released >= SPURIOUS_SNAP * contact_energy
-                or abs(P[i0 - 1] - P[i1]) >= SPURIOUS_JUMP * P_top):
+        real = (released >= SPURIOUS_SNAP * contact_energy
+                or abs(P[i0 - 1] - P[i1]) >= SPURIOUS_JUMP * P_top)
+        if real:
             missing = "fold was not located"
             try:        # a fold within the bracket [u_before, u_land] (and as far again)?
                 fold = refine_fold(ctx, Q[i0 - 1], u_s, u_limit=2.0 * u[i1] - u[i0 - 1])
@@ -986,15 +995,19 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                         f"the snap at u = {u_s:.9g} releases {released:.3g} "
                         f"({released / contact_energy:.2g} Pi_c) but its {missing} "
                         f"({exc})") from None
+                # a real snap (it releases energy or drops the force) whose location term is
+                # dropped: an approximation, counted
+                info["dropped_location_terms"] += 1
                 if fold is not None:
-                    info["unlanded_snaps"] = info.get("unlanded_snaps", 0) + 1
+                    info["unlanded_snaps"] += 1
                 fold = None
         if fold is None:
             # no limit point (the driver's Newton failed on a branch that goes on, coarse
             # steps through a stiff stretch, its relaxation landed back on it), or a small
             # snap whose landing is not found at the fold's lift: the envelope terms at the
             # driver's lifts, the location term dropped
-            info["spurious_snaps"] += 1
+            if not real:
+                info["spurious_snaps"] += 1      # (an artefact: no energy, no force drop)
             g_ext += (ctx.energy_gradient(Q[i0 - 1], P[i0 - 1])
                       - ctx.energy_gradient(Q[i1], P[i1]))
             continue
@@ -1118,7 +1131,9 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
                 found.append((v_c, "end (gradual)", u_c, end_gradient))
             elif not inner and humps and kind == "int" and (
                     values[ki] < best - MAX_CANDIDATES * abs(best)):
-                continue            # a hump of the wider window with no gradient: not bounded
+                # a hump of the wider window with no gradient: not bounded (counted)
+                info["humps_without_gradient"] += 1
+                continue
             elif not inner:
                 raise NotImplementedError(
                     f"the maximum sits at state {ki} (u = {u[ki]:.6g}), a branch end that is "
@@ -1128,6 +1143,7 @@ def path_sensitivities(ctx, rec, contact_gradient, detach_fraction, contact_ener
             # is kept as refined from the samples)
             scanned, info[f"{name}_lost"] = interior_maxima(ctx, u, Q, values, br, keep, kind,
                                                             best - close)
+            info["lost_maxima"] += info[f"{name}_lost"]
             for q, T, x in scanned:
                 if not any(f[1] == "interior" and abs(f[2] - x) <= 1e-6 * max(abs(x), 1.0)
                            for f in found):
