@@ -55,6 +55,7 @@ SHORT = {
     "cmaes": ("weighted_repair", dict(pop_size=3, n_gen=2)),
     "nsga2": ("three", dict(pop_size=3, n_offsprings=2, n_gen=2)),
     "nsga3": ("three", dict(n_partitions=1, pop_size=3, n_offsprings=2, n_gen=2)),
+    "sqp": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
     "mma": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
     "ccsaq": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),
     "slsqp": ("weighted", dict(n_starts=2, max_evaluations=5, n_gen=2)),

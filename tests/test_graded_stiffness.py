@@ -162,7 +162,7 @@ def test_design_space_with_a_modulus_curve():
 
 
 def test_starts_on_a_graded_space(tmp_path):
-    from peelshape.algorithms.gradient import resolve_starts
+    from peelshape.studies.starts import resolve_starts
 
     space = graded_space()
     plain = tmp_path / "plain.csv"

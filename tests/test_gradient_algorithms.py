@@ -1,5 +1,5 @@
-"""The gradient methods (nlopt MMA / CCSAQ / SLSQP in peelshape.algorithms.gradient), their
-starts, the KKT check and the hybrid. Resume after SIGKILL is in tests/test_studies.py."""
+"""The gradient methods (peelshape's SQP, nlopt MMA / CCSAQ / SLSQP in
+peelshape.algorithms.gradient), their starts, the KKT check and the hybrid. Resume after SIGKILL is in tests/test_studies.py."""
 
 from __future__ import annotations
 
@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 from pymoo.optimize import minimize
 
-from peelshape.algorithms.gradient import GradientDescent, Hybrid, kkt_check, resolve_starts
+from peelshape.algorithms.gradient import GradientDescent
 from peelshape.algorithms.registry import make_algorithm
+from peelshape.algorithms.stationarity import kkt_check
+from peelshape.studies.starts import resolve_starts
 from peelshape.geometry import DesignSpace
 from peelshape.problems.peel import (RobustPeelProblem, ThreeObjectivePeelProblem,
                                      WeightedPeelProblem)
@@ -24,7 +26,7 @@ def problem():
 
 @pytest.mark.parametrize("method", ["mma", "slsqp"])
 def test_a_local_run_improves_a_uniform_start_and_reports(method, problem):
-    alg = make_algorithm(method, problem, {"starts": [{"uniform": [20.0, 140.0]}],
+    alg = make_algorithm(method, problem, {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE),
                                            "max_evaluations": 25})
     res = minimize(problem, alg, seed=0)
     alg = res.algorithm                          # minimize runs a copy
@@ -95,13 +97,15 @@ def test_options_and_problems_the_methods_refuse(problem):
     with pytest.raises(ValueError, match="columns"):
         GradientDescent(starts=np.ones((1, 5))).setup(problem)
     with pytest.raises(ValueError, match="explore"):
-        Hybrid(explore="cmaes")
+        make_algorithm("hybrid", problem, {"explore": "cmaes"})
+    with pytest.raises(ValueError, match="resolve_starts"):
+        make_algorithm("sqp", problem, {"starts": [{"uniform": [20.0, 140.0]}]})
 
 
 def test_designs_that_do_not_detach_are_backtracked_not_fatal():
     """u_max = 60: the reference detaches (u_inf 53), wide strips (u_inf ~ 70) do not."""
     prob = WeightedPeelProblem(SPACE, n_el_h=40, solver_options={"u_max": 60.0})
-    alg = make_algorithm("mma", prob, {"starts": [{"uniform": [17.0, 135.0]}],
+    alg = make_algorithm("mma", prob, {"starts": resolve_starts([{"uniform": [17.0, 135.0]}], SPACE),
                                        "max_evaluations": 4})
     alg = minimize(prob, alg, seed=0).algorithm
     rep = alg.kkt_report()[0]
@@ -138,7 +142,7 @@ def test_a_start_restarts_from_its_best_design_within_its_budget(problem):
     """SLSQP with a loose xtol ends early (22 of 40 evaluations here); with restarts a fresh
     nlopt continues from its best design (2 restarts, 40 evaluations in all, Psi 2.533 ->
     2.517), the budget counted over all segments."""
-    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 40, "xtol_rel": 3e-2}
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE), "max_evaluations": 40, "xtol_rel": 3e-2}
     plain = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
     again = minimize(problem, make_algorithm("slsqp", problem, {**opts, "restarts": 3}),
                      seed=0).algorithm
@@ -153,7 +157,7 @@ def test_a_start_restarts_from_its_best_design_within_its_budget(problem):
 def test_a_stalled_segment_is_stopped_and_restarted_from_its_best(problem):
     """stall = 8: a segment whose best has not improved for 8 evaluations is stopped
     ("stalled") and a fresh nlopt continues from its best, within the budget."""
-    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 60, "restarts": 4,
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE), "max_evaluations": 60, "restarts": 4,
             "stall": 8}
     alg = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
     r = alg.kkt_report()[0]
@@ -226,7 +230,7 @@ def test_kkt_check_of_the_bound_formulation():
 
 
 def test_the_bound_formulation_runs_reports_and_refuses_other_problems(problem):
-    opts = {"starts": [{"uniform": [20.0, 140.0]}], "max_evaluations": 25, "bound_humps": 4}
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE), "max_evaluations": 25, "bound_humps": 4}
     alg = minimize(problem, make_algorithm("slsqp", problem, opts), seed=0).algorithm
     rep = alg.kkt_report()[0]
     assert rep["evaluations"] <= 25 and rep["best_cost"] < rep["initial_cost"] - 0.05
@@ -250,7 +254,8 @@ def test_the_bound_formulation_leaves_the_kink_plain_slsqp_stalls_on():
     space = DesignSpace(n_el_opt=50)
     prob = WeightedPeelProblem(space, repair=False)
     start = "studies/results/gradient_polish_4_2/best_design.csv"
-    alg = make_algorithm("slsqp", prob, {"starts": [start], "max_evaluations": 150,
+    alg = make_algorithm("slsqp", prob, {"starts": resolve_starts([start], space),
+                                         "max_evaluations": 150,
                                          "bound_humps": 10})
     rep = minimize(prob, alg, seed=0).algorithm.kkt_report()[0]
     assert rep["initial_cost"] == pytest.approx(1.80756, abs=1e-5)

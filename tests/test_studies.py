@@ -253,6 +253,10 @@ RESUME_CONFIGS = {
                                 "{n_starts: 2, bound_humps: 4, restarts: 2, stall: 1}}\n"
                                 "generations: 3\n"
                                 "quick: {algorithm: {options: {max_evaluations: 4}}}\n"),
+    # peelshape's SQP: its state (B, the line search, the accuracy level) pickles
+    "sqp_bound": ("optimize", "kind: optimize\nalgorithm: {name: sqp, options: "
+                              "{n_starts: 2, bound_humps: 4}}\ngenerations: 4\n"
+                              "quick: {algorithm: {options: {max_evaluations: 6}}}\n"),
     "hybrid": ("optimize", "kind: optimize\nalgorithm: {name: hybrid, options: {n_polish: 2}}"
                            "\ngenerations: 4\n"),
 }

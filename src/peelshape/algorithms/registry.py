@@ -16,13 +16,16 @@ cmaes       :class:`~peelshape.algorithms.cmaes.CMAES` (``cma`` by ask / tell, r
             evaluated is ``out["X_eval"]``, and that is what the strategy is told)
 nsga2       pymoo NSGA2 with the paper's operators (A.1, A.2, A.3)
 nsga3       pymoo NSGA3, Das-Dennis reference directions, the paper's operators
-mma         :class:`~peelshape.algorithms.gradient.GradientDescent`, nlopt LD_MMA with exact
-            gradients (dF): volume and curvature (linear pairs) as constraints, box as bounds,
-            variables scaled; one local run per start (``starts``: design files, uniform or
-            benchmark strips; else ``n_starts`` A.1 designs), each start repaired first
+sqp         :class:`~peelshape.algorithms.gradient.GradientDescent`, peelshape's trust-region
+            SQP with exact gradients (dF): curvature as sparse linear pairs, volume (and the
+            bound formulation's humps) as nonlinear constraints, box as bounds, variables
+            scaled; accuracy continuation; one local run per start (``starts``: genomes,
+            resolved by the studies from design files, uniform or benchmark strips; else
+            ``n_starts`` A.1 designs), each start repaired first
+mma         the same with nlopt LD_MMA (the constraints as dense rows)
 ccsaq       the same with nlopt LD_CCSAQ (conservative quadratic approximations)
 slsqp       the same with nlopt LD_SLSQP
-hybrid      :class:`~peelshape.algorithms.gradient.Hybrid`: ``explore`` (paper_ga, ga, de,
+hybrid      :class:`~peelshape.algorithms.hybrid.Hybrid`: ``explore`` (paper_ga, ga, de,
             pso) for ``explore_generations``, then ``method`` from its ``n_polish`` best
 =========== ====================================================================================
 
@@ -61,8 +64,10 @@ from pymoo.termination.max_gen import MaximumGenerationTermination
 from pymoo.util.ref_dirs import get_reference_directions
 
 from peelshape.algorithms.cmaes import CMAES, require_repair
-from peelshape.algorithms.gradient import METHODS, GradientDescent, Hybrid, resolve_starts
+from peelshape.algorithms.gradient import METHODS, GradientDescent
+from peelshape.algorithms.hybrid import Hybrid
 from peelshape.algorithms.paper_ga import PaperGA
+from peelshape.algorithms.repairs import repair_counts
 from peelshape.operators import (
     DEFAULT_FILTER_HALF_WIDTH,
     DEFAULT_MAX_TRIES,
@@ -74,6 +79,7 @@ from peelshape.operators import (
 
 __all__ = ["ALGORITHM_OPTIONS", "ALGORITHMS", "AlgorithmEntry", "SIZE_OPTIONS",
            "generations_termination", "make_algorithm", "problem_repairs", "repair_counts"]
+# (repair_counts lives in peelshape.algorithms.repairs; the studies read it from here)
 
 
 class _Described:
@@ -167,29 +173,61 @@ def _nsga3(problem, o):
                  **_paper_operators(o))
 
 
+def _genomes(starts):
+    """The ``starts`` option as genomes (k, n_var), or None. A study file's entries (design
+    files, ``{uniform: ...}``, ``{benchmark: ...}``) are resolved by the studies layer
+    (:func:`peelshape.studies.starts.resolve_starts`) before the algorithm is built."""
+    if starts is None:
+        return None
+    if isinstance(starts, np.ndarray):
+        return starts
+    if isinstance(starts, (list, tuple)) and all(
+            isinstance(s, np.ndarray) or (isinstance(s, (list, tuple)) and all(
+                isinstance(v, numbers.Real) and not isinstance(v, bool) for v in s))
+            for s in starts):
+        return np.asarray(starts, dtype=float)
+    raise ValueError(f"starts = {starts!r}: genomes (k, n_var) here; design files, uniform "
+                     "and benchmark strips are resolved by "
+                     "peelshape.studies.starts.resolve_starts(entries, design_space)")
+
+
+def _polish_options(o, method):
+    """The GradientDescent options of a registry entry's merged options."""
+    keys = _NLOPT_KEYS if method in _NLOPT_METHODS else _SQP_KEYS
+    return {"method": method, **{k: o[k] for k in keys}}
+
+
 def _gradient(method):
     def build(problem, o):
-        starts = resolve_starts(o["starts"], getattr(problem, "design_space", None))
-        return GradientDescent(method=method, starts=starts, n_starts=o["n_starts"],
-                               max_evaluations=o["max_evaluations"], xtol_rel=o["xtol_rel"],
-                               ftol_rel=o["ftol_rel"], failed_value=o["failed_value"],
-                               restarts=o["restarts"], stall=o["stall"],
+        return GradientDescent(starts=_genomes(o["starts"]), n_starts=o["n_starts"],
                                project_starts=o["project_starts"],
-                               bound_humps=o["bound_humps"])
+                               **_polish_options(o, method))
     return build
 
 
 def _hybrid(problem, o):
-    return Hybrid(explore=o["explore"], explore_generations=o["explore_generations"],
-                  explore_options=o["explore_options"], method=o["method"],
-                  n_polish=o["n_polish"], max_evaluations=o["max_evaluations"],
-                  xtol_rel=o["xtol_rel"], ftol_rel=o["ftol_rel"],
-                  failed_value=o["failed_value"], restarts=o["restarts"],
-                  stall=o["stall"], bound_humps=o["bound_humps"])
+    if o["explore"] not in ALGORITHMS or o["explore"] in ("hybrid", *METHODS):
+        raise ValueError(f"explore must be a global registry algorithm, got {o['explore']!r}")
+    if problem_repairs(o["explore"]):
+        raise ValueError(f"explore = {o['explore']!r} needs a problem that repairs, the polish "
+                         "one that does not: choose paper_ga, ga, de or pso")
+    if o["method"] not in METHODS:
+        raise ValueError(f"method must be one of {list(METHODS)}, got {o['method']!r}")
+    explore = make_algorithm(o["explore"], problem, dict(o["explore_options"]))
+    return Hybrid(explore, explore_generations=o["explore_generations"],
+                  n_polish=o["n_polish"], polish_options=_polish_options(o, o["method"]),
+                  explore_name=o["explore"])
 
 
-_GRADIENT = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "failed_value": 1e3,
-             "restarts": 0, "stall": 0, "bound_humps": 0}
+_NLOPT_METHODS = tuple(m for m in METHODS if m != "sqp")
+#: Options of the nlopt methods and of sqp (besides starts, n_starts, project_starts).
+_NLOPT = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "failed_value": 1e3,
+          "restarts": 0, "stall": 0, "bound_humps": 0, "perturbations": 3}
+_SQP = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "bound_humps": 0,
+        "radius": 1.0, "accuracy_levels": 2, "perturbations": 3,
+        "certificate_radius": 1e-2, "stationary_tol": 5e-4}
+_NLOPT_KEYS, _SQP_KEYS = tuple(_NLOPT), tuple(_SQP)
+_GRADIENT = {**_NLOPT, **_SQP}
 
 _SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
 _PAPER_VARIATION = {"mu_abs": 0.05, "mu_rel": 0.25, "mu": 0.01}
@@ -228,7 +266,8 @@ ALGORITHMS = {
     "nsga3": AlgorithmEntry(_nsga3, {"n_partitions": 12, "pop_size": None, "n_offsprings": None,
                        **_PAPER_VARIATION, "eliminate_duplicates": True, **_SAMPLING}, "multi"),
     **{name: AlgorithmEntry(_gradient(name), {"starts": None, "n_starts": 1,
-                                              "project_starts": False, **_GRADIENT},
+                                              "project_starts": False,
+                                              **(_SQP if name == "sqp" else _NLOPT)},
                             "single") for name in METHODS},
     "hybrid": AlgorithmEntry(_hybrid, {"explore": "paper_ga", "explore_generations": 100,
                                        "explore_options": {}, "method": "mma", "n_polish": 3,
@@ -238,7 +277,8 @@ ALGORITHMS = {
 #: Size options of the pymoo algorithms -> least allowed value (PaperGA checks its own).
 SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
                 "restarts": 0, "n_starts": 1, "n_polish": 1, "max_evaluations": 1,
-                "explore_generations": 0, "restarts": 0, "stall": 0, "bound_humps": 0}
+                "explore_generations": 0, "restarts": 0, "stall": 0, "bound_humps": 0,
+                "accuracy_levels": 0, "perturbations": 0}
 
 
 def check_sizes(name, defaults, options):
@@ -266,46 +306,6 @@ def problem_repairs(name):
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; allowed: {sorted(ALGORITHMS)}")
     return bool(_entry(name).problem_repairs)
-
-
-def repair_counts(algorithm, off, totals):
-    """Repairs of the last generation: ``(fallbacks, repaired, totals)``.
-
-    ``fallbacks``: last resorts (PaperGA: retry budgets exhausted, docs/model.md §5; a
-    :class:`~peelshape.operators.DesignRepair`: curvature shrinks or volume moves; a problem
-    that repairs: the same for its repair of ``off``); ``repaired``: designs a repair changed.
-    An algorithm with its own count has a ``repair_counts(off, totals)`` method (PaperGA).
-
-    Parameters
-    ----------
-    algorithm : pymoo.core.algorithm.Algorithm
-        After a generation (``algorithm.off`` its evaluated offspring).
-    off : pymoo.core.population.Population or None
-        This generation's evaluated individuals.
-    totals : tuple of int
-        Running counts of the repair operator as returned last time (``(0, 0)`` at first).
-
-    Returns
-    -------
-    tuple
-        ``fallbacks``, ``repaired`` and the new running counts (None: nothing to keep).
-    """
-    own = getattr(algorithm, "repair_counts", None)
-    if own is not None:
-        return own(off, totals)
-    rep = getattr(algorithm, "repair", None)
-    if hasattr(rep, "n_shrunk") and hasattr(rep, "n_repaired"):  # DesignRepair counts its own
-        now = (rep.n_shrunk, rep.n_repaired)
-        return now[0] - totals[0], now[1] - totals[1], now
-    problem = algorithm.problem
-    if getattr(problem, "repair", False) and off is not None and len(off):
-        from peelshape.operators.kernels import repair_designs
-
-        X = np.asarray(off.get("X"), dtype=float)
-        ok = np.all(np.isfinite(X), axis=1)
-        res = repair_designs(problem.design_space, X[ok]) if np.any(ok) else None
-        return (res.n_shrunk if res else 0), (res.n_repaired if res else 0), None
-    return 0, 0, None
 
 
 def generations_termination(generations):

@@ -437,8 +437,13 @@ def _check_algorithm(name, options, path, ctx, n_obj, n_var, line=None):
             if not isinstance(value, str):
                 ctx.fail(p, f"expected a string, got {_type_name(value)}", value, ln)
         out[key] = _plain(value)
+    dry = dict(out)
     try:
-        make_algorithm(name, _StubProblem(n_obj, n_var), dict(out))
+        if dry.get("starts") is not None:
+            from .starts import resolve_starts
+
+            resolve_starts(dry.pop("starts"))       # the entries' form (files exist)
+        make_algorithm(name, _StubProblem(n_obj, n_var), dry)
     except (ValueError, TypeError) as exc:
         ctx.fail(path, f"{name}: {exc}", None, line, show_value=False)
     return out

@@ -205,8 +205,18 @@ def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     X = best["X_eval"]
     _write_best_design(out, problem.design_space, X)
     res, psi, arrays, snaps, job = _repeel(spec, problem, best, c_p, c_c)
+    finest = None
+    if not spec.multi and best.get("accuracy") is not None and \
+            best["accuracy"] < _effective(spec.problem, "accuracy"):
+        # the best of a run that tightened the peel accuracy (a gradient method's accuracy
+        # continuation): its Psi as the problem defines it is the re-peel's, at the problem's
+        # accuracy; the value at the finer accuracy is reported beside it
+        finest = {"psi": best_psi_run, "accuracy": best["accuracy"]}
+        best_psi_run = psi
     summary = _summary(spec, algorithm, state, runner, best, best_psi_run, res, psi, extra,
                        _job_reference(job))
+    if finest is not None:
+        summary["best_psi_finest_accuracy"] = finest
     if hasattr(problem, "peel_angles"):
         summary["worst_peel_angle"] = float(job.solver_options["peel_angle"])
     summary.update(_cost_in_peels(algorithm, problem))
@@ -352,6 +362,9 @@ def _cost_in_peels(algorithm, problem):
                                                    "(wall time of peel + sensitivities over "
                                                    "the peel's, in the workers)",
                          "failures": int(getattr(problem, "n_gradient_failures", 0)),
+                         "approximate": int(getattr(problem, "n_approximate_gradients", 0)),
+                         "approximations": dict(getattr(problem, "gradient_approximations",
+                                                        {})),
                          "failure_messages": list(getattr(problem, "gradient_messages", ())),
                          "starts": report() if report is not None else []}}
 

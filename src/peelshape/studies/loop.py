@@ -159,20 +159,41 @@ def _generation_row(spec, algorithm, state, generation, elapsed):
         row["n_nondominated"] = int(len(idx))
         row["hypervolume"] = hypervolume(F)
         return row
-    # best so far, from every evaluated individual of this generation
+    # best so far, from every evaluated individual of this generation; a gradient method's
+    # accuracy continuation peels at tighter accuracies: a finer one supersedes
     if off is not None and len(off):
         F = np.asarray(off.get("F"), dtype=float)[:, 0]
+        acc = _accuracies(off, algorithm.problem)
         ok = np.flatnonzero(feas_off)
         if len(ok):
-            i = int(ok[np.argmin(F[ok])])
-            if state["best"] is None or F[i] < state["best"]["F"][0]:
+            i = int(ok[np.lexsort((F[ok], acc[ok]))[0]])
+            best = state["best"]
+            b_acc = best.get("accuracy") if best is not None else None
+            if best is None or acc[i] < (b_acc if b_acc is not None else np.inf) or (
+                    acc[i] == b_acc and F[i] < best["F"][0]) or (
+                    b_acc is None and F[i] < best["F"][0]):
                 state["best"] = record_of(off, i)
                 state["best"]["generation"] = generation
+                state["best"]["accuracy"] = float(acc[i])
     row["best_cost"] = None if state["best"] is None else float(state["best"]["F"][0])
     Fp = np.asarray(pop.get("F"), dtype=float)[:, 0]
     fp = Fp[feasible(pop)]
     row["median_cost"] = float(np.median(fp)) if len(fp) else None
     return row
+
+
+def _accuracies(pop, problem):
+    """The peel accuracy each individual was evaluated at (a gradient method's ``accuracy``
+    per individual; else, or NaN, the problem's)."""
+    from ..simulate import Solver
+
+    base = float((getattr(problem, "solver_options", None) or {}).get("accuracy",
+                                                                     Solver.accuracy))
+    acc = individuals(pop, "accuracy")
+    if acc is None:
+        return np.full(len(pop), base)
+    acc = np.asarray(acc, dtype=float).reshape(-1)
+    return np.where(np.isfinite(acc), acc, base)
 
 
 def _eval_rows(algorithm, generation, start):
@@ -348,7 +369,12 @@ def _new_state(spec, out, context):
     if context.resume:
         context.progress(f"[{spec.label}] nothing to resume in {out}: starting")
     problem = spec.build_problem(context.runner)
-    algorithm = make_algorithm(spec.algorithm, problem, dict(spec.options))
+    options = dict(spec.options)
+    if options.get("starts") is not None:
+        from .starts import resolve_starts
+
+        options["starts"] = resolve_starts(options["starts"], problem.design_space)
+    algorithm = make_algorithm(spec.algorithm, problem, options)
     algorithm.setup(problem, termination=spec.termination(), seed=int(spec.seed))
     state = {"algorithm": algorithm, "rows": [], "n_eval_rows": 0, "best": None,
              "elapsed": 0.0, "segments": 0, "provenance": provenance()}

@@ -290,39 +290,48 @@ def run_report(summary):
 
 
 def _gradient_lines(grad):
-    """The per-start table of a gradient run with its KKT check (docs/model.md §7)."""
+    """The per-start table of a gradient run: its certificate of stationarity and its KKT
+    check (docs/model.md §7)."""
     if not grad:
         return []
+    from peelshape.algorithms.stationarity import HUMP_ACTIVE
+
     bound = any("humps" in (r.get("kkt") or {}).get("active", {}) for r in grad["starts"])
     names = ("volume", "curvature_H", "curvature_W", "lower_bounds", "upper_bounds") + (
         ("humps",) if bound else ())
-    text = ("design: |grad Psi| in the scaled variables, the residual of grad Psi + sum "
-            "lambda_i grad g_i = 0 over the active constraints (lambda >= 0, non-negative "
-            "least squares), the active volume / curvature / bound constraints.")
+    cert = next((r["certificate"] for r in grad["starts"] if r.get("certificate")), None)
+    text = ("the certificate: the decrease of Psi that the best first-order step within "
+            f"{fmt(100 * cert['radius'], 2) if cert else '1'} % of each variable's range "
+            "predicts (an LP over the linearised constraints"
+            + (" and humps" if bound else "") + ", relative to Psi; it bounds the gain of "
+            "such a step where Psi is locally convex); the start is *stationary* below "
+            f"{fmt(100 * cert['tol'], 3) if cert else '0.05'} %. Then the KKT check: the "
+            "residual of grad Psi + sum lambda_i grad g_i = 0 over the constraints active "
+            "within 1e-6 (lambda >= 0, non-negative least squares) against ‖grad‖")
     if bound:
-        from peelshape.algorithms.gradient import HUMP_ACTIVE
-
-        text = ("design, in the bound formulation (t >= every hump of Pi_int(u)): |grad Psi| "
-                "in the scaled variables, the residual of grad (Psi - Pi_int^max) + sum mu_j "
-                "grad hump_j + sum lambda_i grad g_i = 0 and 1 - sum mu_j = 0 over the active "
-                f"humps (within {HUMP_ACTIVE:g} of the highest) and constraints (mu, lambda >= 0, "
-                "non-negative least squares), the active volume / curvature / bound "
-                "constraints and humps.")
+        text += (", in the bound formulation (t >= every hump of Pi_int(u); humps within "
+                 f"{HUMP_ACTIVE:g} of the highest are active, their multipliers sum to 1)")
     lines = ["", "## Gradient runs", "",
              f"{grad['evaluations']} value-and-gradient evaluations, each "
-             f"{fmt(grad['cost_ratio'], 2)} peels ({grad['cost_ratio_measured_on']}). KKT "
-             f"check at each start's best {text}", "",
-             "| start | initial Psi | best Psi | evaluations (failed) | nlopt | ‖grad‖ | "
-             "residual / ‖grad‖ | active V, H'', W'', lower, upper"
-             + (", humps |" if bound else " |"),
-             "|---|---|---|---|---|---|---|---|"]
+             f"{fmt(grad['cost_ratio'], 2)} peels ({grad['cost_ratio_measured_on']}); "
+             f"{grad.get('failures', 0)} without a gradient, "
+             f"{grad.get('approximate', 0)} with an approximate one. At each start's best "
+             f"design, {text}.", "",
+             "| start | initial Psi | best Psi | evaluations (no value, no gradient, approx.) "
+             "| outcome | certificate | ‖grad‖ | residual / ‖grad‖ | active V, H'', W'', lower, "
+             "upper" + (", humps |" if bound else " |"),
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in grad["starts"]:
         k = r.get("kkt") or {}
         a = k.get("active", {})
         act = ", ".join(str(a.get(n, "-")) for n in names)
+        c = r.get("certificate")
+        ctext = "-" if not c else (f"{100 * c['predicted_decrease']:.2g} % "
+                                   + ("stationary" if c["stationary"] else "not stationary"))
+        counts = (f"{r['evaluations']} ({r.get('failed_evaluations', 0)}, "
+                  f"{r.get('no_gradient_evaluations', 0)}, {r.get('approximate_gradients', 0)})")
         lines.append(f"| {r['start']}: {r.get('label', '')} | {fmt(r['initial_cost'])} | "
-                     f"{fmt(r['best_cost'])} | "
-                     f"{r['evaluations']} ({r['failed_evaluations']}) | {r['outcome'] or '-'} "
+                     f"{fmt(r['best_cost'])} | {counts} | {r['outcome'] or '-'} | {ctext} "
                      f"| {fmt(k.get('grad_norm'), 3)} | {fmt(k.get('relative_residual'), 3)} "
                      f"| {act} |")
     return lines

@@ -46,7 +46,8 @@ PEEL = frozenset({"optimize", "family", "pareto", "comparison"})
 SINGLE = frozenset({"optimize", "family"})
 
 #: Algorithm names per kind.
-SINGLE_ALGORITHMS = ("paper_ga", "ga", "de", "pso", "cmaes", "mma", "ccsaq", "slsqp", "hybrid")
+SINGLE_ALGORITHMS = ("paper_ga", "ga", "de", "pso", "cmaes", "sqp", "mma", "ccsaq", "slsqp",
+                     "hybrid")
 CHECK_ALGORITHMS = ("paper_ga", "ga", "de", "pso")
 PARETO_ALGORITHMS = ("nsga2", "nsga3")
 COMPARISON_ALGORITHMS = SINGLE_ALGORITHMS
