@@ -3,6 +3,8 @@ peelshape.algorithms.gradient), their starts, the KKT check and the hybrid. Resu
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pymoo.optimize import minimize
@@ -16,7 +18,9 @@ from peelshape.problems.peel import (RobustPeelProblem, ThreeObjectivePeelProble
                                      WeightedPeelProblem)
 
 SPACE = DesignSpace(n_el_opt=10)
-BEST_4_2 = "studies/results/paper_4_2/best_design.csv"
+ROOT = Path(__file__).resolve().parents[1]         # (the tests run from any directory)
+BEST_4_2 = str(ROOT / "studies/results/paper_4_2/best_design.csv")
+POLISHED_4_2 = str(ROOT / "studies/results/gradient_polish_4_2/best_design.csv")
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +177,7 @@ def test_projected_start_keeps_the_geometry_with_the_least_change():
     from peelshape.operators.kernels import repair_designs
 
     fine = DesignSpace(n_el_opt=100)
-    x = np.clip(resolve_starts(["studies/results/gradient_polish_4_2/best_design.csv"],
+    x = np.clip(resolve_starts([POLISHED_4_2],
                                fine)[0], fine.xl, fine.xu)
     assert not fine.is_feasible(x)
     y = project_onto_constraints(fine, x)
@@ -253,7 +257,7 @@ def test_the_bound_formulation_leaves_the_kink_plain_slsqp_stalls_on():
     a missing t column in the bound's callbacks does not get there."""
     space = DesignSpace(n_el_opt=50)
     prob = WeightedPeelProblem(space, repair=False)
-    start = "studies/results/gradient_polish_4_2/best_design.csv"
+    start = POLISHED_4_2
     alg = make_algorithm("slsqp", prob, {"starts": resolve_starts([start], space),
                                          "max_evaluations": 150,
                                          "bound_humps": 10})
