@@ -1,17 +1,18 @@
-# Every optimisation problem of the paper's Sect. 4 (docs/validation.md §2) by SLSQP with exact
-# gradients in the bound formulation of Pi_int^max (docs/model.md §7), one member each: the
+# Every optimisation problem of the paper's Sect. 4 (docs/validation.md §2) by peelshape's SQP
+# with exact gradients in the bound formulation of Pi_int^max (docs/model.md §7; the peel
+# accuracy tightened as it converges, 1e-3 -> 1e-4 -> 1e-5), one member each: the
 # nine 4.3 weightings, the 4.4 volumes 4e5 and 9e5, the 4.5 contact lengths 0.25 L and 0.75 L,
 # and 4.2.2 (n_el_opt = 100). Two starts per member: our committed PaperGA optimum of the same
 # problem and the uniform strip 20 x 150.
 kind: family
 description: >
-  The 14 optimisation problems of the paper's Sect. 4, SLSQP (bound formulation of Pi_int^max)
+  The 14 optimisation problems of the paper's Sect. 4, SQP (bound formulation of Pi_int^max)
   from our GA's optimum and from a uniform strip, 200 evaluations per start.
 seed: 0
 generations: 210
 problem: {c_p: 1.0, c_c: 1.0, n_el_opt: 50}
 algorithm:
-  name: slsqp
+  name: sqp
   options: {max_evaluations: 200, bound_humps: 10}
 members:
   - {name: cp0.1_cc0.1, problem: {c_p: 0.1, c_c: 0.1},

@@ -253,6 +253,10 @@ RESUME_CONFIGS = {
                                 "{n_starts: 2, bound_humps: 4, restarts: 2, stall: 1}}\n"
                                 "generations: 3\n"
                                 "quick: {algorithm: {options: {max_evaluations: 4}}}\n"),
+    # the gradient fronts: extremes, then the directions' sub-problems with warm starts
+    "pareto_sqp": ("pareto", "kind: pareto\nalgorithms: [{name: pareto_sqp, options: "
+                             "{chains: 2}}]\ngenerations: 40\nweighted_results: nowhere\n"
+                             "quick: {generations: 12}\n"),
     # peelshape's SQP: its state (B, the line search, the accuracy level) pickles
     "sqp_bound": ("optimize", "kind: optimize\nalgorithm: {name: sqp, options: "
                               "{n_starts: 2, bound_humps: 4}}\ngenerations: 4\n"
@@ -332,9 +336,11 @@ def test_sigkill_mid_generation_then_resume_is_bit_identical(name, tmp_path):
             line for line in (f / "log.csv").read_text().splitlines()
             if not line.startswith("#"))]
     gens = generations(folder)
-    # 4 (three generations after the initial one), or fewer where the method ended by itself
+    # generations + 1 rows (pymoo counts the initial one), or fewer where the method ended by
+    # itself
     assert gens == list(range(len(gens))) == generations(_run_folder(ref, kind, name))
-    assert 3 <= len(gens) <= 4
+    limit = load_config(cfg_path, quick=True)["generations"] + 1
+    assert 3 <= len(gens) <= limit
     # a finished run is not recomputed
     mtime = (folder / "summary.json").stat().st_mtime_ns
     r = cli("run", cfg_path, "--quick", "--out", out, "--no-plots")

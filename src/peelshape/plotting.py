@@ -599,20 +599,29 @@ def check_figure(study_dir):
 
 
 def pareto_hypervolume_figure(study_dir):
-    """``hypervolume.png``: the hypervolume against evaluations of every algorithm of a
-    Pareto study (from their ``log.csv``)."""
+    """``hypervolume.png``: the hypervolume of the front against peel-equivalents (evaluations,
+    a value-and-gradient one counted by its run's measured cost in peels) of every algorithm of
+    a Pareto study (from their ``log.csv``), with each run's final archive hypervolume."""
     out = Path(study_dir)
     study = _read_json(out / "study.json")
-    fig, ax = _subplots(figsize=(6.4, 4.0))
-    for label, f in study["fronts"].items():
+    fig, ax = _subplots(figsize=(7.0, 4.4))
+    for j, (label, f) in enumerate(study["fronts"].items()):
         log = read_table(out / f["folder"] / "log.csv")
-        if log:
-            ax.plot(log["evaluations"], log["hypervolume"], label=label)
-    ax.set_xlabel("evaluations")
+        if not log:
+            continue
+        n = f.get("n_evaluations") or 0
+        ratio = (f.get("peel_equivalents") or n) / n if n else 1.0
+        ax.plot(np.asarray(log["evaluations"]) * ratio, log["hypervolume"], color=f"C{j}",
+                label=label)
+        if f.get("archive_hypervolume") is not None:
+            ax.scatter([f.get("peel_equivalents") or n], [f["archive_hypervolume"]], s=25,
+                       marker="D", color=f"C{j}")
+    ax.set_xlabel("peel-equivalents")
     ax.set_ylabel(f"hypervolume, ref. {tuple(study['reference_point'])}")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Hypervolume against evaluations")
+    ax.set_title("Hypervolume of the front against the cost (diamonds: the final archive's)",
+                 fontsize=9)
     fig.tight_layout()
     return _save(fig, out / "hypervolume.png")
 

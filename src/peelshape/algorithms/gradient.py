@@ -389,7 +389,9 @@ class GradientDescent(LocalStarts):
             settings = SQPSettings(max_evaluations=self.max_evaluations, radius=self.radius,
                                    xtol=self.xtol_rel, ftol_rel=self.ftol_rel, levels=levels,
                                    base_accuracy=self._base_accuracy(self.problem),
-                                   perturbations=self.perturbations)
+                                   perturbations=self.perturbations,
+                                   certificate_radius=self.certificate_radius,
+                                   stationary_tol=self.stationary_tol)
             return SQPStart(k, y0, nlp.lb, nlp.ub, nlp.A, nlp.b, nlp.design, settings,
                                   seed=seed, extras=nlp.with_extras)
         settings = NloptSettings(self.method, self.max_evaluations, self.xtol_rel,

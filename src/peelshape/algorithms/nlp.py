@@ -20,9 +20,10 @@ rows. Formulations (:data:`FORMULATIONS`):
 ``pascoletti``
     The Pascoletti-Serafini scalarisation of a multi-objective problem (docs/model.md §10):
     ``f = t`` with ``(F_i - ideal_i) / (nadir_i - ideal_i) - a_i - t r_i <= 0`` for every
-    objective i: the point ``a`` and the direction ``r > 0`` pick a point of the front. With
-    humps, the objective ``int_norm`` of the three-objective problem is replaced by each hump
-    (``(hump_j - ideal_2) / range_2 - a_2 - t r_2 <= 0``).
+    objective i with ``r_i > 0``: the point ``a`` and the direction ``r >= 0`` pick a point of
+    the front (``r = e_i`` minimises objective i alone: the extremes). With humps, the
+    objective ``int_norm`` of the three-objective problem (``humps_objective``) is replaced by
+    each hump (``(hump_j - ideal) / range - a - t r <= 0``): Pi_int^max is their maximum.
 
 :meth:`PeelNLP.point` turns one individual's evaluation (the problem's outputs) into the
 :class:`~peelshape.algorithms.sqp.NLPPoint` the methods are told; its ``cost`` is what the
@@ -59,14 +60,17 @@ class PeelNLP:
         The methods see every normalised constraint as ``G + margin <= 0``: iterates that
         overshoot a nonlinear one slightly still keep the problem's own (slack 1e-9).
     point_a, direction : array_like (n_obj,) or None
-        ``pascoletti``: the reference point and the direction ``r > 0`` in the normalised
-        objectives.
+        ``pascoletti``: the reference point and the direction ``r >= 0`` (not all 0) in the
+        normalised objectives.
     ideal, nadir : array_like (n_obj,) or None
         ``pascoletti``: the normalisation (``nadir > ideal``).
+    humps_objective : int
+        ``pascoletti`` with humps: the objective that is Pi_int^max (the three-objective
+        problem's second, index 1).
     """
 
     def __init__(self, problem, formulation="plain", humps=0, margin=1e-6, point_a=None,
-                 direction=None, ideal=None, nadir=None):
+                 direction=None, ideal=None, nadir=None, humps_objective=1):
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
         space = problem.design_space
@@ -88,14 +92,20 @@ class PeelNLP:
                 raise ValueError(f"point_a, direction, ideal and nadir need {self.n_obj} "
                                  "values each")
             self.a, self.r, self.ideal, self.nadir = arrays
-            if not np.all(self.r > 0) or not np.all(self.nadir > self.ideal):
-                raise ValueError("the direction must be > 0 and nadir > ideal in every "
-                                 "objective")
+            finite = np.all(np.isfinite([self.r, self.ideal, self.nadir])) and np.all(
+                np.isfinite(self.a[self.r > 0])) and not np.any(np.isnan(self.a))
+            if not (finite and np.all(self.r >= 0) and np.any(self.r > 0)
+                    and np.all(self.nadir > self.ideal)):
+                raise ValueError(f"the direction must be >= 0 and not 0, a finite where it is "
+                                 f"> 0, and nadir > ideal in every objective (direction "
+                                 f"{self.r.tolist()}, a {self.a.tolist()}, ideal "
+                                 f"{self.ideal.tolist()}, nadir {self.nadir.tolist()})")
             self.range = self.nadir - self.ideal
-            if self.humps and getattr(problem, "objective_names", None) is not None and \
-                    problem.objective_names[1] != "int_norm":
-                raise ValueError("humps in the Pascoletti-Serafini formulation need int_norm "
-                                 "as the second objective")
+            self.humps_objective = int(humps_objective)
+            # the rows: objective i with r_i > 0 (f_hat_i <= a_i + t r_i), or with r_i = 0 and a
+            # finite a_i (a bound f_hat_i <= a_i); as many as humps for the humps' objective
+            self.objectives = [i for i in range(self.n_obj)
+                               if self.r[i] > 0 or np.isfinite(self.a[i])]
         self.space = space
         self.xl = np.asarray(problem.xl, float).copy()
         self.xu = np.asarray(problem.xu, float).copy()
@@ -159,7 +169,10 @@ class PeelNLP:
             return 1
         if self.formulation == "bound":
             return 1 + self.humps
-        return 1 + self.n_obj + (self.humps - 1 if self.humps else 0)
+        return 1 + sum(self._rows_of(i) for i in self.objectives)
+
+    def _rows_of(self, i):
+        return self.humps if (self.humps and i == self.humps_objective) else 1
 
     def geometric(self, y):
         """``(G + margin, dG/dy)`` of the design's geometric constraints at ``y``: the
@@ -199,8 +212,8 @@ class PeelNLP:
         if self.formulation == "bound":
             coef[1:] = -1.0
         elif self.formulation == "pascoletti":
-            coef[1:] = -np.repeat(self.r, [self.humps if (i == 1 and self.humps) else 1
-                                           for i in range(self.n_obj)])
+            coef[1:] = -np.repeat(self.r[self.objectives],
+                                  [self._rows_of(i) for i in self.objectives])
         return coef
 
     def point(self, y, row):
@@ -245,19 +258,24 @@ class PeelNLP:
             f = t
             g = np.concatenate([np.zeros(n), [1.0]])
             attained = []
-            for i in range(self.n_obj):
-                if i == 1 and self.humps:
+            for i in self.objectives:
+                if self.humps and i == self.humps_objective:
                     for j in range(len(h)):
-                        hj = (h[j] - self.ideal[1]) / self.range[1]
-                        rows_c.append(hj - self.a[1] - t * self.r[1])
-                        rows_J.append(np.concatenate([dh[j] / self.range[1] * span,
-                                                      [-self.r[1]]]))
-                    attained.append((max(h[0], F[1]) - self.ideal[1]) / self.range[1])
+                        hj = (h[j] - self.ideal[i]) / self.range[i]
+                        rows_c.append(hj - self.a[i] - t * self.r[i])
+                        rows_J.append(np.concatenate([dh[j] / self.range[i] * span,
+                                                      [-self.r[i]]]))
+                    attained.append((max(h[0], F[i]) - self.ideal[i]) / self.range[i])
                     continue
                 rows_c.append(f_hat[i] - self.a[i] - t * self.r[i])
                 rows_J.append(np.concatenate([d_hat[i] * span, [-self.r[i]]]))
                 attained.append(f_hat[i])
-            cost = float(np.max((np.array(attained) - self.a) / self.r))
+            obj = np.array(self.objectives)
+            att = np.array(attained)
+            moved = self.r[obj] > 0
+            cost = float(np.max((att[moved] - self.a[obj][moved]) / self.r[obj][moved]))
+            # a design over a bound (r_i = 0) is not a solution of the sub-problem
+            feasible = feasible and bool(np.all(att[~moved] <= self.a[obj][~moved] + 1e-9))
         if not has_g:
             # the rows of the evaluation are unknown without its sensitivities (the humps)
             c_f, J_f = self.failed_rows(y)

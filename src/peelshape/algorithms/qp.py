@@ -222,8 +222,11 @@ def _solve_qp(Q, c, A_s=None, b_s=None, A_d=None, b_d=None, lb=None, ub=None, to
     y = np.ones(m_s + m_d)                       # row multipliers
     p = np.where(has_l, x - lb, 1.0)             # bound slacks (1 where no bound)
     r = np.where(has_u, ub - x, 1.0)
-    zl = np.where(has_l, 1.0, 0.0)
-    zu = np.where(has_u, 1.0, 0.0)
+    # bound multipliers that balance the dual residual at the start (6 of 25 iterations
+    # fewer on the SQP's subproblems than ones)
+    v0 = Q @ x + c + AT_mul(y)
+    zl = np.where(has_l, 1.0 + np.where(has_u, np.maximum(v0, 0.0), np.abs(v0)), 0.0)
+    zu = np.where(has_u, 1.0 + np.where(has_l, np.maximum(-v0, 0.0), np.abs(v0)), 0.0)
     n_comp = (m_s + m_d) + int(has_l.sum()) + int(has_u.sum())
     status, it, res = "max_iterations", 0, np.inf
     best, since_best = None, 0

@@ -27,6 +27,12 @@ ccsaq       the same with nlopt LD_CCSAQ (conservative quadratic approximations)
 slsqp       the same with nlopt LD_SLSQP
 hybrid      :class:`~peelshape.algorithms.hybrid.Hybrid`: ``explore`` (paper_ga, ga, de,
             pso) for ``explore_generations``, then ``method`` from its ``n_polish`` best
+pareto_sqp  :class:`~peelshape.algorithms.pareto_gradient.ParetoSQP`: the front by
+            Pascoletti-Serafini sub-problems along Das-Dennis directions, solved by the SQP
+            with continuation (multi-objective)
+pareto_hybrid :class:`~peelshape.algorithms.pareto_gradient.ParetoHybrid`: ``explore``
+            (nsga2, nsga3) for ``explore_generations``, then ``n_refine`` of its archive's
+            designs refined by the SQP, each along its own direction
 =========== ====================================================================================
 
 Why NSGA-II/III use the paper's crossover and mutation rather than SBX + PM with a repair:
@@ -66,6 +72,7 @@ from pymoo.util.ref_dirs import get_reference_directions
 from peelshape.algorithms.cmaes import CMAES, require_repair
 from peelshape.algorithms.gradient import METHODS, GradientDescent
 from peelshape.algorithms.hybrid import Hybrid
+from peelshape.algorithms.pareto_gradient import ParetoHybrid, ParetoSQP
 from peelshape.algorithms.paper_ga import PaperGA
 from peelshape.algorithms.repairs import repair_counts
 from peelshape.operators import (
@@ -219,6 +226,24 @@ def _hybrid(problem, o):
                   explore_name=o["explore"])
 
 
+def _pareto_options(o):
+    return {k: o[k] for k in _PARETO_KEYS}
+
+
+def _pareto_sqp(problem, o):
+    return ParetoSQP(starts=_genomes(o["starts"]), n_partitions=o["n_partitions"],
+                     extreme_evaluations=o["extreme_evaluations"], **_pareto_options(o))
+
+
+def _pareto_hybrid(problem, o):
+    if o["explore"] not in ("nsga2", "nsga3"):
+        raise ValueError(f"explore must be nsga2 or nsga3, got {o['explore']!r}")
+    explore = make_algorithm(o["explore"], problem, dict(o["explore_options"]))
+    return ParetoHybrid(explore, explore_generations=o["explore_generations"],
+                        n_refine=o["n_refine"], refine_options=_pareto_options(o),
+                        explore_name=o["explore"])
+
+
 _NLOPT_METHODS = tuple(m for m in METHODS if m != "sqp")
 #: Options of the nlopt methods and of sqp (besides starts, n_starts, project_starts).
 _NLOPT = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "failed_value": 1e3,
@@ -227,6 +252,11 @@ _SQP = {"max_evaluations": 200, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "bound_humps
         "radius": 1.0, "accuracy_levels": 2, "perturbations": 3,
         "certificate_radius": 1e-2, "stationary_tol": 5e-4}
 _NLOPT_KEYS, _SQP_KEYS = tuple(_NLOPT), tuple(_SQP)
+#: Options of the gradient Pareto methods' sub-problems.
+_PARETO = {"chains": 2, "max_evaluations": 6000, "sub_evaluations": 40, "bound_humps": 10,
+           "accuracy_levels": 0, "xtol_rel": 1e-6, "ftol_rel": 1e-9, "perturbations": 3,
+           "certificate_radius": 1e-2, "stationary_tol": 5e-4, "nadir_cap": None}
+_PARETO_KEYS = tuple(_PARETO)
 _GRADIENT = {**_NLOPT, **_SQP}
 
 _SAMPLING = {"filter_half_width": DEFAULT_FILTER_HALF_WIDTH, "max_tries": DEFAULT_MAX_TRIES}
@@ -272,13 +302,21 @@ ALGORITHMS = {
     "hybrid": AlgorithmEntry(_hybrid, {"explore": "paper_ga", "explore_generations": 100,
                                        "explore_options": {}, "method": "mma", "n_polish": 3,
                                        **_GRADIENT}, "single"),
+    "pareto_sqp": AlgorithmEntry(_pareto_sqp, {"starts": None, "n_partitions": 12,
+                                               "extreme_evaluations": 120, **_PARETO},
+                                 "multi"),
+    "pareto_hybrid": AlgorithmEntry(_pareto_hybrid, {"explore": "nsga2",
+                                                     "explore_generations": 40,
+                                                     "explore_options": {}, "n_refine": 60,
+                                                     **_PARETO}, "multi"),
 }
 
 #: Size options of the pymoo algorithms -> least allowed value (PaperGA checks its own).
 SIZE_OPTIONS = {"pop_size": 1, "n_offsprings": 1, "n_partitions": 1, "n_x0": 1,
                 "restarts": 0, "n_starts": 1, "n_polish": 1, "max_evaluations": 1,
                 "explore_generations": 0, "restarts": 0, "stall": 0, "bound_humps": 0,
-                "accuracy_levels": 0, "perturbations": 0}
+                "accuracy_levels": 0, "perturbations": 0, "chains": 1, "sub_evaluations": 2,
+                "extreme_evaluations": 2, "n_refine": 1}
 
 
 def check_sizes(name, defaults, options):

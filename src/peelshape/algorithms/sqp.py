@@ -132,6 +132,11 @@ class SQPSettings(NamedTuple):
     #: next level.
     noise_per_accuracy: float = 1e-2
     noise_margin: float = 10.0
+    #: Before it ends on a step that predicts nothing, the certificate (the first-order
+    #: decrease within ``certificate_radius``) must be below ``stationary_tol``, else B is
+    #: reset (:meth:`SQPStart._stalled`).
+    certificate_radius: float = 1e-2
+    stationary_tol: float = 5e-4
     #: A failed first evaluation is retried at this many random feasible perturbations ...
     perturbations: int = 3
     #: ... of this size (scaled variables), growing 3x per try.
@@ -225,10 +230,16 @@ class SQPStart:
     extras : callable or None
         ``extras(point) -> point``: the extra variables' starting values from the first
         evaluation (e.g. t on the highest hump), or None.
+    B0 : ndarray (N, N) or None
+        The initial quasi-Newton matrix (a warm start: a neighbouring sub-problem's); None:
+        the identity.
+    initial : NLPPoint or None
+        The evaluation at ``y0`` if it is known already (a warm start from a solved
+        neighbour: no evaluation is spent on it).
     """
 
     def __init__(self, index, y0, lb, ub, A, b, design, settings=SQPSettings(), seed=0,
-                 extras=None):
+                 extras=None, B0=None, initial=None):
         self.index = int(index)
         self.lb, self.ub = np.array(lb, float), np.array(ub, float)
         self.A = sparse.csr_matrix(A)
@@ -262,6 +273,15 @@ class SQPStart:
         #: per trial: (value told (nan: none), alpha, predicted decrease, accepted)
         self.trace = []
         self.pending = (self.y0, 0, "initial")
+        if B0 is not None:
+            self.B = np.array(B0, dtype=float)
+        if initial is not None:
+            self._tell_known(initial)
+
+    def _tell_known(self, point):
+        """The first point's evaluation, known already (not counted as an evaluation)."""
+        self.n_eval -= 1
+        self.tell(point)
 
     # ---- requests ---------------------------------------------------------------------
 
@@ -321,6 +341,7 @@ class SQPStart:
             self.levels_visited.append(self.level)
             if self.B is None:
                 self.B = np.eye(point.y.size)
+            if self.mu is None:
                 self.mu = np.zeros(len(point.c))
             return
         if kind == "level":
@@ -388,15 +409,32 @@ class SQPStart:
             return
         tol = self.s.ftol_rel * max(abs(x.f), 1.0)
         if step < self.s.xtol or -slope < tol:
-            self._next_level(f"the step ({step:.2g}) is below xtol" if step < self.s.xtol
-                             else "the predicted decrease is below ftol")
+            self._stalled(x, f"the step ({step:.2g}) is below xtol" if step < self.s.xtol
+                          else "the predicted decrease is below ftol")
             return
         if -slope < self.s.noise_margin * noise:
-            self._next_level("the predicted decrease is below the cost's noise")
+            self._stalled(x, "the predicted decrease is below the cost's noise")
             return
         self.search = {"d": d, "lam": lam, "slope": slope, "alpha": 1.0, "trials": 0,
                        "merit0": self.merit(x)}
         self._trial()
+
+    def _stalled(self, x, why):
+        """The quasi-Newton step predicts (almost) nothing. If the first-order certificate at
+        the point still predicts a decrease above ``stationary_tol``, the matrix B is the
+        reason (stiff along the directions of descent, after gradient jumps): start it afresh
+        from the identity, at most ``resets`` times in a row; else the point is stationary at
+        this accuracy: the next level, or the end."""
+        from peelshape.algorithms.stationarity import first_order_decrease
+
+        if self.resets < self.s.resets and first_order_decrease(
+                x, self.A, self.b, self.lb, self.ub, self.design, self.s.certificate_radius,
+                float(np.max(self.mu, initial=10.0))) > self.s.stationary_tol:
+            self.resets += 1
+            self.B = np.eye(x.y.size)
+            self._direction()
+            return
+        self._next_level(why)
 
     def _trial(self):
         x, ls = self.current, self.search

@@ -182,6 +182,7 @@ def finished_study(out, cfg, context, marker="study.json", resume=None):
 def sub_config(cfg, **changes):
     """A per-run config (kind optimize) for the config.yaml of a sub-folder."""
     c = {k: v for k, v in cfg.items() if k not in ("algorithms", "seeds", "weighted_results",
-                                                    "max_evaluations", "members")}
+                                                    "compare_with", "max_evaluations",
+                                                    "members")}
     c.update(changes)
     return c

@@ -610,8 +610,8 @@ def quick_options(name, options):
     """``options`` of algorithm ``name`` with its ``--quick`` populations
     (:data:`schema.QUICK_POPULATIONS`; a hybrid's exploring algorithm gets its own)."""
     out = {**options, **schema.QUICK_POPULATIONS.get(name, {})}
-    if name == "hybrid":
-        explore = options.get("explore", "paper_ga")
+    if name in ("hybrid", "pareto_hybrid"):
+        explore = options.get("explore", "paper_ga" if name == "hybrid" else "nsga2")
         out["explore_options"] = {**options.get("explore_options", {}),
                                   **schema.QUICK_POPULATIONS.get(explore, {})}
     return out
@@ -669,6 +669,8 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
         ctx.fail("kind", f"not a study kind{dym}; allowed: {', '.join(KINDS)}", kind,
                  lines.get("kind"))
     ctx.kind = kind
+    if isinstance(data.get("weighted_results"), str):     # one folder: a list of one
+        data = {**data, "weighted_results": [data["weighted_results"]]}
     cfg = _validate_section(data, "", ctx, fill=True)
     quick_raw = data.get("quick") or {}
     quick_cfg = _validate_section(quick_raw, "", ctx, fill=False, shown_prefix="quick",
@@ -712,11 +714,19 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
         if not seeds or len(set(seeds)) != len(seeds):
             ctx.fail("seeds", "must be a non-empty list of distinct integers >= 0", seeds,
                      lines.get("seeds"))
-    if "weighted_results" in cfg:
-        p = Path(cfg["weighted_results"]).expanduser()
-        if not p.is_absolute():
-            p = Path(base_dir or ".") / p
-        cfg["weighted_results"] = str(p.resolve())
+    for key in ("weighted_results", "compare_with"):
+        if key in cfg:
+            paths = []
+            for entry in cfg[key]:
+                p = Path(entry).expanduser()
+                if not p.is_absolute():
+                    p = Path(base_dir or ".") / p
+                paths.append(str(p.resolve()))
+            cfg[key] = paths
+    for entry in cfg.get("compare_with", []):
+        if not (Path(entry) / "study.json").exists():
+            ctx.fail("compare_with", "not a finished Pareto study folder (no study.json)",
+                     entry, lines.get("compare_with"))
     out = cfg.get("output")
     if out and out.get("compare_benchmark") is not None and len(out["compare_benchmark"]) != 2:
         ctx.fail("output.compare_benchmark", "expected two entries [H family, W family], "

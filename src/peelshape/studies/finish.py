@@ -132,28 +132,77 @@ def _final_population(out, algorithm):
     np.savez_compressed(out / "population.npz", **arrays)
 
 
-def _write_front(out, spec, algorithm):
-    """front.csv / front_designs.npz of a three-objective run; returns (rows, best index)."""
+#: Largest relative difference of each objective of a front point's refined re-peel (2 n_el_h,
+#: accuracy / 2) from the run's value for the point to count as converged.
+REFINED_FRONT_LIMIT = 1e-3
+
+
+def _refined_front(spec, problem, Xe, F, runner):
+    """Every front point re-peeled at 2 n_el_h and half the accuracy (one batch through the
+    run's runner): per point the relative difference of each objective, and the summary."""
+    from ..problems.peel import ThreeObjectivePeelProblem
+
+    if not len(Xe):
+        return [], None
+    acc2 = 0.5 * _effective(spec.problem, "accuracy")
+    fine = ThreeObjectivePeelProblem(problem.design_space, contact_length=problem.contact_length,
+                                     n_el_h=2 * problem.n_el_h,
+                                     solver_options={**problem.solver_options,
+                                                     "accuracy": acc2}, runner=runner)
+    F2 = fine.evaluate(np.asarray(Xe), return_values_of=["F"])
+    rel = np.abs(F2 - F) / np.maximum(np.abs(F), 1e-12)
+    lost = np.any(F2 >= 1e5, axis=1)                    # the refined peel did not detach
+    rel[lost] = np.nan
+    worst = float(np.max(rel[~lost])) if np.any(~lost) else None
+    return rel, {"n_el_h": 2 * problem.n_el_h, "accuracy": acc2, "points": int(len(Xe)),
+                 "max_rel_diff": worst, "limit": REFINED_FRONT_LIMIT,
+                 "within_limit": int(np.sum(np.all(rel <= REFINED_FRONT_LIMIT, axis=1))),
+                 "not_detached": int(np.sum(lost))}
+
+
+def _write_front(out, spec, algorithm, runner=None):
+    """front.csv / front_designs.npz of a three-objective run; returns (rows, indices, best
+    index, the refined re-peel's summary). A gradient method's front points also carry their
+    sub-problem (``source``, ``direction``, the certificate); with ``output.refine_check``
+    every point is re-peeled refined."""
     pop = algorithm.pop
     idx = front_indices(pop)
     F = np.asarray(pop.get("F"), dtype=float)[idx]
     Xe = evaluated_X(pop)[idx]
     space = algorithm.problem.design_space
+    info = getattr(algorithm, "solution_info", None)
+    refined, refined_summary = ([], None)
+    if spec.output.get("refine_check"):
+        refined, refined_summary = _refined_front(spec, algorithm.problem, Xe, F, runner)
     rows = []
     for k, i in enumerate(idx):
         e, it, c = -F[k, 0], F[k, 1], -F[k, 2]
-        rows.append({"index": k, "F_1": float(F[k, 0]), "F_2": float(F[k, 1]),
-                     "F_3": float(F[k, 2]), "ext_norm": float(e), "int_norm": float(it),
-                     "c_norm": float(c), "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
-                     "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
-                     "u_inf": float(pop[int(i)].get("u_inf"))})
-    cols = ("index", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm", "psi_11",
-            "volume_ratio", "u_inf")
-    write_csv(out / "front.csv", _FRONT_UNITS, cols, rows)
+        row = {"index": k, "F_1": float(F[k, 0]), "F_2": float(F[k, 1]),
+               "F_3": float(F[k, 2]), "ext_norm": float(e), "int_norm": float(it),
+               "c_norm": float(c), "psi_11": float(weighted_cost(e, it, c, 1.0, 1.0)),
+               "volume_ratio": float(space.volume(Xe[k]) / space.V_max),
+               "u_inf": float(pop[int(i)].get("u_inf"))}
+        if info is not None:
+            row.update(info(int(i)))
+        if len(refined):
+            row.update({f"refined_rel_F_{j + 1}": (float(refined[k, j])
+                                                   if np.isfinite(refined[k, j]) else "")
+                        for j in range(3)})
+        rows.append(row)
+    cols = ["index", "F_1", "F_2", "F_3", "ext_norm", "int_norm", "c_norm", "psi_11",
+            "volume_ratio", "u_inf"]
+    if info is not None:
+        cols += ["source", "direction", "certificate", "stationary"]
+    if len(refined):
+        cols += ["refined_rel_F_1", "refined_rel_F_2", "refined_rel_F_3"]
+    write_csv(out / "front.csv", _FRONT_UNITS + ("; certificate: the predicted decrease of the "
+                                                 "sub-problem's t by a first-order step within "
+                                                 "1 % of the box" if info is not None else ""),
+              tuple(cols), rows)
     np.savez_compressed(out / "front_designs.npz", X_eval=Xe, F=F,
                         units=np.array("X_eval: nodal H then W in L0 = 1 nm; F dimensionless"))
     best = int(np.argmin([r["psi_11"] for r in rows])) if rows else None
-    return rows, idx, best
+    return rows, idx, best, refined_summary
 
 
 def _write_archive(out, algorithm, state):
@@ -201,7 +250,7 @@ def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     :mod:`peelshape.studies.kinds`); returns the summary written to ``summary.json``."""
     problem = algorithm.problem
     _final_population(out, algorithm)
-    best, best_psi_run, (c_p, c_c), extra = _best_of_run(spec, out, algorithm, state)
+    best, best_psi_run, (c_p, c_c), extra = _best_of_run(spec, out, algorithm, state, runner)
     X = best["X_eval"]
     _write_best_design(out, problem.design_space, X)
     res, psi, arrays, snaps, job = _repeel(spec, problem, best, c_p, c_c)
@@ -234,7 +283,7 @@ def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress)
     return summary
 
 
-def _best_of_run(spec, out, algorithm, state):
+def _best_of_run(spec, out, algorithm, state, runner=None):
     """The run's best design: the best found (weighted), or the final front's member with the
     least Psi at c_p = c_c = 1 (three objectives; ``front.csv`` and the archive files are
     written here).
@@ -251,7 +300,7 @@ def _best_of_run(spec, out, algorithm, state):
         if best is None:
             raise RunError(f"[{spec.label}] no feasible design was found")
         return best, float(best["F"][0]), (problem.c_p, problem.c_c), {}
-    rows, idx, k = _write_front(out, spec, algorithm)
+    rows, idx, k, refined = _write_front(out, spec, algorithm, runner)
     if k is None:
         raise RunError(f"[{spec.label}] no feasible design in the final population")
     best = record_of(algorithm.pop, int(idx[k]))
@@ -261,6 +310,17 @@ def _best_of_run(spec, out, algorithm, state):
              "archive_size": n_arch, "archive_hypervolume": hv_arch,
              "archive_from_generation": state.get("archive_from_generation", 0),
              "hv_reference": list(HV_REFERENCE)}
+    if refined is not None:
+        extra["refined_front"] = refined
+    norm = getattr(algorithm, "normalisation", None)
+    if norm is not None:
+        extra["normalisation"] = norm
+    if hasattr(algorithm, "front_report"):
+        subs = algorithm.front_report()
+        extra["subproblems"] = {"solved": sum(not r.get("failed") for r in subs),
+                                "failed": sum(bool(r.get("failed")) for r in subs),
+                                "stationary": sum(bool((r.get("certificate") or {}).get(
+                                    "stationary")) for r in subs)}
     return best, rows[k]["psi_11"], (1.0, 1.0), extra
 
 

@@ -159,19 +159,16 @@ def _generation_row(spec, algorithm, state, generation, elapsed):
         row["n_nondominated"] = int(len(idx))
         row["hypervolume"] = hypervolume(F)
         return row
-    # best so far, from every evaluated individual of this generation; a gradient method's
-    # accuracy continuation peels at tighter accuracies: a finer one supersedes
+    # best so far, from every evaluated individual of this generation (a gradient method's
+    # accuracy continuation peels some at tighter accuracies: their values differ from the
+    # problem's by its noise, ~1e-5; the summary re-peels such a best at the problem's)
     if off is not None and len(off):
         F = np.asarray(off.get("F"), dtype=float)[:, 0]
         acc = _accuracies(off, algorithm.problem)
         ok = np.flatnonzero(feas_off)
         if len(ok):
-            i = int(ok[np.lexsort((F[ok], acc[ok]))[0]])
-            best = state["best"]
-            b_acc = best.get("accuracy") if best is not None else None
-            if best is None or acc[i] < (b_acc if b_acc is not None else np.inf) or (
-                    acc[i] == b_acc and F[i] < best["F"][0]) or (
-                    b_acc is None and F[i] < best["F"][0]):
+            i = int(ok[np.argmin(F[ok])])
+            if state["best"] is None or F[i] < state["best"]["F"][0]:
                 state["best"] = record_of(off, i)
                 state["best"]["generation"] = generation
                 state["best"]["accuracy"] = float(acc[i])

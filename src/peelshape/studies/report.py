@@ -294,6 +294,8 @@ def _gradient_lines(grad):
     check (docs/model.md §7)."""
     if not grad:
         return []
+    if grad["starts"] and "kind" in grad["starts"][0]:
+        return _subproblem_lines(grad)
     from peelshape.algorithms.stationarity import HUMP_ACTIVE
 
     bound = any("humps" in (r.get("kkt") or {}).get("active", {}) for r in grad["starts"])
@@ -334,6 +336,37 @@ def _gradient_lines(grad):
                      f"{fmt(r['best_cost'])} | {counts} | {r['outcome'] or '-'} | {ctext} "
                      f"| {fmt(k.get('grad_norm'), 3)} | {fmt(k.get('relative_residual'), 3)} "
                      f"| {act} |")
+    return lines
+
+
+def _subproblem_lines(grad):
+    """The per-sub-problem table of a gradient Pareto run (docs/model.md §10)."""
+    subs = grad["starts"]
+    solved = [r for r in subs if not r.get("failed")]
+    stat = sum(bool((r.get("certificate") or {}).get("stationary")) for r in solved)
+    lines = ["", "## Sub-problems", "",
+             f"{grad['evaluations']} value-and-gradient evaluations, each "
+             f"{fmt(grad['cost_ratio'], 2)} peels. {len(subs)} sub-problems: the extremes "
+             "(each objective minimised alone: the normalisation), then one "
+             "Pascoletti-Serafini sub-problem per direction (minimise t with every normalised "
+             "objective <= a_i + t; a: the direction's point of the simplex); "
+             f"{len(subs) - len(solved)} without a solution, {stat} of {len(solved)} "
+             "certified stationary (the decrease of t a first-order step within 1 % of the "
+             "box predicts, below the tolerance).", "",
+             "| sub-problem | a | evaluations (no value, no gradient, approx.) | outcome | t "
+             "| certificate |", "|---|---|---|---|---|---|"]
+    for r in subs:
+        a = r.get("reference_point")
+        what = (f"direction {r['direction']}" if "direction" in r
+                else f"extreme of objective {r.get('objective', 0) + 1}")
+        c = r.get("certificate")
+        ctext = "-" if not c else (f"{c['predicted_decrease']:.2g} "
+                                   + ("stationary" if c["stationary"] else "not stationary"))
+        counts = (f"{r['evaluations']} ({r.get('failed_evaluations', 0)}, "
+                  f"{r.get('no_gradient_evaluations', 0)}, {r.get('approximate_gradients', 0)})")
+        lines.append(f"| {what} | {'-' if a is None else ', '.join(f'{v:.3f}' for v in a)} | "
+                     f"{counts} | {r.get('outcome') or '-'} | "
+                     f"{'failed' if r.get('failed') else fmt(r.get('t'), 4)} | {ctext} |")
     return lines
 
 
@@ -395,13 +428,14 @@ def pareto_report(study, fronts, weighted):
     ----------
     study : dict
         ``name``, ``description``, ``wall_s``, ``machine``, ``quick``, ``weighted_results``,
-        ``reference_point``.
+        ``reference_point``, ``indicators`` (:func:`..kinds.pareto.front_indicators`).
     fronts : list of (label, dict)
-        Per algorithm: ``n_nondominated``, ``hypervolume``, ``n_evaluations``, ``wall_s``,
-        ``best_psi``.
+        Per algorithm (this study's and the compared ones): ``n_nondominated``,
+        ``hypervolume``, ``n_evaluations``, ``peel_equivalents``, ``wall_s``, ``best_psi``,
+        ``hv_history``, ``refined_front``, ``subproblems``.
     weighted : list of dict
         Per weighted optimum: ``name``, ``c_p``, ``c_c``, ``F`` and per algorithm label
-        ``distance`` and ``dominated``; may be empty.
+        ``distance``, ``dominated`` and ``epsilon``; may be empty.
     """
     lines = [f"# {study['name']}: Pareto fronts of the three energies", ""]
     if study.get("description"):
@@ -413,47 +447,91 @@ def pareto_report(study, fronts, weighted):
               f"- wall time {study['wall_s']:.1f} s; machine: {study['machine']}", ""]
     if study.get("quick"):
         lines += ["**quick mode** (`--quick`).", ""]
-    lines += ["Population: the non-dominated feasible designs of the final population. Archive: "
-              "every non-dominated feasible design evaluated during the run (- : a run made "
-              "before the archive was kept).", "",
-              "| algorithm | population: designs | population: hypervolume | archive: designs | "
-              "archive: hypervolume | evaluations | least Psi (c_p = c_c = 1) | wall s |",
-              "|---|---|---|---|---|---|---|---|"]
+    if study.get("compare_with"):
+        lines += ["Compared with the fronts of " + ", ".join(
+            f"`{p}`" for p in study["compare_with"]) + " (their runs as committed).", ""]
+    lines += ["Front: the non-dominated feasible designs of the final population (a gradient "
+              "method's: of its sub-problems' solutions; the hybrid's: with its exploration's "
+              "archive). Archive: every non-dominated feasible design evaluated during the run "
+              "(- : a run made before the archive was kept). Peel-equivalents: evaluations, "
+              "a value-and-gradient one counted by its measured cost in peels.", "",
+              "| algorithm | front: designs | front: hypervolume | archive: designs | "
+              "archive: hypervolume | evaluations | peel-equivalents | least Psi "
+              "(c_p = c_c = 1) | wall s |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for label, f in fronts:
         lines.append(f"| {label} | {f['n_nondominated']} | {fmt(f['hypervolume'])} | "
                      f"{fmt(f.get('archive_size'))} | {fmt(f.get('archive_hypervolume'))} | "
-                     f"{f['n_evaluations']} | {fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
+                     f"{f['n_evaluations']} | {fmt(f.get('peel_equivalents'), 1)} | "
+                     f"{fmt(f['best_psi'])} | {f['wall_s']:.1f} |")
     lines.append("")
+    refined = [(label, f["refined_front"]) for label, f in fronts if f.get("refined_front")]
+    if refined:
+        lines += ["Every front point re-peeled refined (2 n_el_h, half the accuracy): the "
+                  "largest relative change of an objective, and the points within the limit.",
+                  "", "| algorithm | points | largest change | within limit |", "|---|---|---|---|"]
+        for label, r in refined:
+            lines.append(f"| {label} | {r['points']} | {fmt(r['max_rel_diff'], 3)} | "
+                         f"{r['within_limit']} ({100 * r['limit']:g} %) |")
+        lines.append("")
+    subs = [(label, f["subproblems"]) for label, f in fronts if f.get("subproblems")]
+    if subs:
+        lines += ["Gradient sub-problems: " + "; ".join(
+            f"{label}: {s['solved']} solved ({s['stationary']} certified stationary), "
+            f"{s['failed']} without a solution" for label, s in subs) + ".", ""]
+    ind = study.get("indicators") or {}
+    if ind.get("fronts"):
+        names = list(ind["fronts"])
+        lines += ["## Indicators", "",
+                  "Computed with moocore over the non-dominated union of all sets (the best "
+                  f"known front, {ind['reference_set']} points): hypervolume (reference point "
+                  f"{study['reference_point']}), IGD+ to the union (0: on it), the additive "
+                  "epsilon to the union (the least shift that makes the set weakly dominate "
+                  "every point of the union; <= 0: it does).", "",
+                  "| set | points | hypervolume | IGD+ | epsilon to the union |",
+                  "|---|---|---|---|---|"]
+        for n in names:
+            r = ind["fronts"][n]
+            lines.append(f"| {n} | {r['points']} | {fmt(r['hypervolume'])} | "
+                         f"{fmt(r['igd_plus'], 4)} | {fmt(r['epsilon_to_reference'], 4)} |")
+        lines += ["", "The additive epsilon of each set (row) against each other (column): "
+                      "<= 0, the row weakly dominates every point of the column.", "",
+                  "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+        for a in names:
+            cells = ["-" if a == b else fmt(ind["epsilon"][a].get(b), 4) for b in names]
+            lines.append(f"| {a} | " + " | ".join(cells) + " |")
+        lines.append("")
     hist = [(label, f.get("hv_history") or []) for label, f in fronts]
     if any(h for _, h in hist):
-        lines += ["## Hypervolume against evaluations", "",
-                  "Of the non-dominated feasible designs of the population at that generation "
-                  "(from each run's `log.csv`; plot: `hypervolume.png`). It is not bound to "
-                  "grow: the population's front may drop a point that an offspring crowds out.",
-                  "", "| algorithm | evaluations: hypervolume (non-dominated) |", "|---|---|"]
+        lines += ["## Hypervolume against peel-equivalents", "",
+                  "Of the front at that generation (from each run's `log.csv`; plot: "
+                  "`hypervolume.png`).", "",
+                  "| algorithm | peel-equivalents: hypervolume (front designs) |", "|---|---|"]
         for label, h in hist:
-            lines.append(f"| {label} | " + ", ".join(f"{e}: {fmt(v)} ({n})" for e, v, n in h)
-                         + " |")
+            lines.append(f"| {label} | " + ", ".join(
+                f"{(r[3] if len(r) > 3 else r[0]):g}: {fmt(r[1])} ({r[2]})" for r in h) + " |")
         lines.append("")
     lines += ["## The weighted optima against the fronts", ""]
     if not weighted:
         lines += [f"No weighted optima found in `{study['weighted_results']}` (run the 4.3 "
                   "family first, or set `weighted_results`).", ""]
     else:
-        lines += [f"From `{study['weighted_results']}` (relative to this folder). Distance: "
-                  "least Euclidean distance to "
-                  "the front's points with every objective scaled by its range over all fronts "
-                  "and weighted optima; dominated: some front point is no worse in every "
-                  "objective and better in one.", ""]
+        lines += [f"From {', '.join(f'`{p}`' for p in study['weighted_results'])} (relative to "
+                  "this folder). Distance: least Euclidean distance to the front's points "
+                  "with every objective scaled by its range over all fronts and weighted "
+                  "optima; dominated: some front point is no worse in every objective and "
+                  "better in one; epsilon: the least shift of the front that weakly dominates "
+                  "the optimum (<= 0: it does).", ""]
         labels = [label for label, _ in fronts]
         head = "| optimum | c_p | c_c | -bar Pi_ext | bar Pi_int | -bar Pi_c | " + " | ".join(
-            f"{lab}: distance | {lab}: dominated" for lab in labels) + " |"
-        lines += [head, "|" + "---|" * (6 + 2 * len(labels))]
+            f"{lab}: distance, dominated, epsilon" for lab in labels) + " |"
+        lines += [head, "|" + "---|" * (6 + len(labels))]
         for w in weighted:
             cells = []
             for lab in labels:
                 r = w["against"].get(lab, {})
-                cells += [fmt(r.get("distance")), fmt(r.get("dominated"))]
+                cells.append(f"{fmt(r.get('distance'))}, {fmt(r.get('dominated'))}, "
+                             f"{fmt(r.get('epsilon'), 4)}")
             F = w["F"]
             lines.append(f"| {w['name']} | {w['c_p']:g} | {w['c_c']:g} | {F[0]:.4f} | "
                          f"{F[1]:.4f} | {F[2]:.4f} | " + " | ".join(cells) + " |")

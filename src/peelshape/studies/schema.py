@@ -49,7 +49,7 @@ SINGLE = frozenset({"optimize", "family"})
 SINGLE_ALGORITHMS = ("paper_ga", "ga", "de", "pso", "cmaes", "sqp", "mma", "ccsaq", "slsqp",
                      "hybrid")
 CHECK_ALGORITHMS = ("paper_ga", "ga", "de", "pso")
-PARETO_ALGORITHMS = ("nsga2", "nsga3")
+PARETO_ALGORITHMS = ("nsga2", "nsga3", "pareto_sqp", "pareto_hybrid")
 COMPARISON_ALGORITHMS = SINGLE_ALGORITHMS
 
 #: Benchmark curve families (docs/model.md §3).
@@ -255,8 +255,12 @@ FIELDS = [
        kinds=frozenset({"comparison"}), low=1),
     _f("check_tolerance", "float", 1e-6, "relative error that counts as solved",
        kinds=frozenset({"check"}), low=0.0, high=1.0, low_open=True, high_open=True),
-    _f("weighted_results", "path", "results/paper_4_3_weights",
-       "family folder of the weighted optima (relative: to the study file's folder)",
+    _f("weighted_results", "list[path]", ["results/paper_4_3_weights"],
+       "family folders of weighted optima placed against the fronts (relative: to the study "
+       "file's folder; one path alone is a list of one)", kinds=frozenset({"pareto"})),
+    _f("compare_with", "list[path]", [],
+       "finished Pareto study folders whose fronts join this study's comparison (their "
+       "report's indicators and plots; relative: to the study file's folder)",
        kinds=frozenset({"pareto"})),
     *_PROBLEM,
     *_SOLVER,
@@ -334,9 +338,13 @@ QUICK_POPULATIONS = {
     "cmaes": {"pop_size": 6, "n_x0": 1},
     "nsga2": {"pop_size": 8, "n_offsprings": None},
     "nsga3": {"n_partitions": 3, "pop_size": None, "n_offsprings": None},
-    **{name: {"max_evaluations": 3} for name in ("mma", "ccsaq", "slsqp")},
+    **{name: {"max_evaluations": 3} for name in ("sqp", "mma", "ccsaq", "slsqp")},
     # and the exploring algorithm's own quick options (studies.config.quick_options)
     "hybrid": {"explore_generations": 1, "max_evaluations": 2},
+    "pareto_sqp": {"n_partitions": 2, "max_evaluations": 24, "sub_evaluations": 3,
+                   "extreme_evaluations": 3},
+    "pareto_hybrid": {"explore_generations": 1, "n_refine": 3, "max_evaluations": 9,
+                      "sub_evaluations": 3},
 }
 
 
