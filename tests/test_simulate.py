@@ -215,7 +215,8 @@ def test_numpy_integers_and_large_meshes():
 
 def test_steep_profile_is_rejected_by_the_library():
     with pytest.raises(ValueError, match="dH/dS"):
-        simulate(PeelSetup(Strip((8.0, 40.0, 8.0), (150.0, 150.0, 150.0), length=20.0)))
+        simulate(PeelSetup(Strip((8.0,) * 5 + (30.0,) + (8.0,) * 5, (150.0,) * 11,
+                                 length=100.0)))
 
 
 def test_callable_geometry_matches_nodal():

@@ -10,6 +10,13 @@ and nothing has to be deleted by hand.  The cache goes where numba would put it:
 ``NUMBA_CACHE_DIR`` when set, else the package's ``__pycache__`` when writable, else the
 user-wide cache directory (read-only installs).  Nothing here deletes files.
 
+One specialisation per kernel: numba compiles a kernel called from another kernel once per
+distinct argument type, and a constant argument (``True``, ``0``, ``k = 3``) is typed as a
+literal, so a kernel called with ``True`` here and a flag there was compiled twice, with all
+it calls (the first run compiled ``assemble`` twice, ``_p_derivative`` seven times). The
+dispatchers of :func:`kernel` type such arguments by their plain type (:class:`_Dispatcher`),
+which roughly halved the first run's compile (docs/studies.md, "First run").
+
 Compiler settings, the same for every kernel: no floating-point licences (``fastmath``: with
 fused multiply-adds the rounding depended on how a process specialised a function, and
 results differed in the last bit between a serial and a parallel run), and numpy's error
@@ -22,8 +29,9 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from numba import njit
+from numba import njit, types
 from numba.core import caching
+from numba.core.registry import CPUDispatcher
 
 _ROOT = Path(__file__).resolve().parent
 #: Sub-packages whose modules hold compiled code (every ``.py`` file in them is hashed).
@@ -84,13 +92,32 @@ def _install():
 _install()
 
 
+class _Dispatcher(CPUDispatcher):
+    """numba's dispatcher, but a call from compiled code is typed with plain (not literal)
+    argument types: one specialisation per kernel, not one per constant (module docstring).
+    No kernel of peelshape needs a literal argument (a tuple indexed by an argument would)."""
+
+    def get_call_template(self, args, kws):
+        args = tuple(types.unliteral(a) for a in args)
+        kws = {k: types.unliteral(v) for k, v in kws.items()}
+        return super().get_call_template(args, kws)
+
+
+def _plain(dispatcher):
+    if type(dispatcher) is CPUDispatcher:
+        dispatcher.__class__ = _Dispatcher
+    return dispatcher
+
+
 def kernel(*args, **options):
-    """``numba.njit`` with peelshape's settings (cached, no fastmath, numpy error model).
+    """``numba.njit`` with peelshape's settings (cached, no fastmath, numpy error model, one
+    specialisation per kernel: :class:`_Dispatcher`).
 
     Use as ``@kernel`` or ``@kernel(inline="always")``.
     """
     settings = dict(cache=True, fastmath=False, error_model="numpy")
     settings.update(options)
     if args and callable(args[0]):
-        return njit(**settings)(args[0])
-    return njit(*args, **settings)
+        return _plain(njit(**settings)(args[0]))
+    decorate = njit(*args, **settings)
+    return lambda f: _plain(decorate(f))

@@ -40,6 +40,7 @@ __all__ = [
     "DaskRunner",
     "make_runner",
     "cpu_cores",
+    "max_local_workers",
     "OversubscriptionWarning",
     "one_thread_plugin",
     "worker_initialised",
@@ -121,7 +122,7 @@ def _exit_with_parent(parent_pid, interval=PARENT_POLL_S):
     threading.Thread(target=watch, name="peelshape-parent-watch", daemon=True).start()
 
 
-def _init_worker(parent_pid=None):
+def _init_worker(parent_pid=None, sensitivities=True):
     """Initializer of every worker process: one thread for BLAS / OpenMP / numba, for good,
     and the numba kernels loaded (:func:`peelshape.simulate.warm_kernels`: the cost of a
     value-and-gradient evaluation, measured in the workers, leaves the first call out).
@@ -143,7 +144,7 @@ def _init_worker(parent_pid=None):
         _exit_with_parent(parent_pid)
     from peelshape.simulate import warm_kernels
 
-    warm_kernels()
+    warm_kernels(sensitivities)
 
 
 def worker_initialised():
@@ -236,9 +237,26 @@ def cpu_cores():
         return os.cpu_count() or 1
 
 
-def _check_workers(name, value):
+#: Local worker processes per CPU core at most: more only share the cores (no faster) while
+#: each holds its own interpreter and peel in memory.
+MAX_WORKERS_PER_CORE = 2
+
+
+def max_local_workers():
+    """The most worker processes a runner starts on this machine
+    (:data:`MAX_WORKERS_PER_CORE` per CPU core)."""
+    return MAX_WORKERS_PER_CORE * cpu_cores()
+
+
+def check_workers(name, value, local=False):
+    """``value`` as a worker count (an integer >= 1; ``local``: at most
+    :func:`max_local_workers`), else ValueError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    if local and value > max_local_workers():
+        raise ValueError(f"{name} must be at most {max_local_workers()} ({MAX_WORKERS_PER_CORE} "
+                         f"per CPU core, this machine gives {cpu_cores()}: more processes "
+                         f"only share the cores, each with a peel in memory), got {value!r}")
     return value
 
 
@@ -263,15 +281,18 @@ class ProcessRunner(Runner):
     Parameters
     ----------
     n_workers : int
-        Worker processes (>= 1).
+        Worker processes (>= 1, at most :func:`max_local_workers`).
+    warm_sensitivities : bool
+        Whether the workers load the sensitivity kernels too before their first peel (a run
+        that asks for gradients; else they compile on first use).
     """
 
-    def __init__(self, n_workers=2):
-        self.n_workers = _check_workers("n_workers", n_workers)
+    def __init__(self, n_workers=2, warm_sensitivities=True):
+        self.n_workers = check_workers("n_workers", n_workers, local=True)
         _warn_oversubscribed(self.n_workers)
         self._pool = ProcessPoolExecutor(
             max_workers=self.n_workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(os.getpid(),))
+            initializer=_init_worker, initargs=(os.getpid(), bool(warm_sensitivities)))
 
     def map(self, fn, items):
         if self._pool is None:
@@ -352,7 +373,7 @@ class DaskRunner(Runner):
             import dask
             from distributed import LocalCluster
 
-            _warn_oversubscribed(_check_workers("n_workers", n_workers))
+            _warn_oversubscribed(check_workers("n_workers", n_workers, local=True))
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
             environ.update({name: "1" for name in WORKER_VARIABLES})
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
@@ -418,7 +439,7 @@ class DaskRunner(Runner):
         return f"DaskRunner({where}, n_workers={self.n_workers})"
 
 
-def make_runner(workers=1, dask=None):
+def make_runner(workers=1, dask=None, warm_sensitivities=True):
     """The runner of a run's settings (CLI ``--workers`` / ``--dask``).
 
     Parameters
@@ -428,14 +449,18 @@ def make_runner(workers=1, dask=None):
     dask : str or None
         None: no Dask; ``"local"``: a :class:`DaskRunner` on a local cluster of ``workers``
         processes; any other string: the address of a running scheduler.
+    warm_sensitivities : bool
+        Process-pool workers load the sensitivity kernels before their first peel
+        (:class:`ProcessRunner`).
 
     Returns
     -------
     Runner
     """
-    _check_workers("workers", workers)
+    check_workers("workers", workers, local=dask is None or dask == "local")
     if dask is None:
-        return SerialRunner() if workers == 1 else ProcessRunner(workers)
+        return (SerialRunner() if workers == 1
+                else ProcessRunner(workers, warm_sensitivities=warm_sensitivities))
     if not isinstance(dask, str) or not dask:
         raise ValueError(f"dask must be None, 'local' or a scheduler address, got {dask!r}")
     if dask == "local":

@@ -216,6 +216,31 @@ def second_differences(F, length):
 # ---------------------------------------------------------------------------------------------
 
 
+#: Largest section height per strip length: the model is a beam (its sections stay plane), so
+#: a strip at least twice as long as it is thick (the paper's H_max = 40 is L / 5).
+MAX_HEIGHT_RATIO = 0.5
+#: Smallest section height and width (L0 = 1 nm): two atomic spacings; a thinner or narrower
+#: strip is no continuum (a width scaled by 1e-6 from nanometres to millimetres lands here).
+MIN_SECTION = 0.5
+
+
+def check_section(name, values, length, kind):
+    """Raise ValueError unless the section ``kind`` values ("height" or "width") of a strip
+    of ``length`` are physical: each at least :data:`MIN_SECTION`, a height at most
+    ``MAX_HEIGHT_RATIO * length``; the message names the field ``name``, the value and the
+    range."""
+    arr = np.asarray(values, dtype=float).reshape(-1)
+    lo = MIN_SECTION
+    hi = MAX_HEIGHT_RATIO * length if kind == "height" else math.inf
+    bad = arr[~((arr >= lo) & (arr <= hi))]
+    if bad.size:
+        limit = (f"in [{lo:g}, {hi:g}] L0 (at least {lo:g} nm, two atomic spacings; at most "
+                 f"{MAX_HEIGHT_RATIO:g} L = {hi:g}: a beam is longer than thick)"
+                 if kind == "height" else
+                 f">= {lo:g} L0 (L0 = 1 nm; two atomic spacings: narrower is no continuum strip)")
+        raise ValueError(f"{name} must be a section {kind} {limit}, got {float(bad[0])!r}")
+
+
 def _check_finite(name, value):
     if not isinstance(value, numbers.Real) or isinstance(value, bool) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
@@ -697,6 +722,10 @@ class DesignSpace:
                 raise ValueError(
                     f"{F}_min must be > 0 and < {F}_max, got {F}_min={lo!r}, {F}_max={hi!r}"
                 )
+            if F != "E":
+                kind = "height" if F == "H" else "width"
+                check_section(f"{F}_min", lo, self.length, kind)
+                check_section(f"{F}_max", hi, self.length, kind)
             if getattr(self, f"{F}_curv_max") <= 0:
                 raise ValueError(
                     f"{F}_curv_max must be > 0, got {getattr(self, f'{F}_curv_max')!r}"

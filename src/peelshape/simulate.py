@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 import warnings
 from dataclasses import dataclass, field, fields, replace
@@ -21,6 +22,7 @@ import numpy as np
 
 from . import units
 from .fem.model import REFERENCE_SECTIONS, StripModel
+from .geometry import check_section
 from .physics import adhesion as vdw
 from .physics.adhesion import CONTACT_FORCES, SECTION_LAWS, STICTION_POINTS, TANGENTIAL_LAWS
 from .solve.driver import END_ROTATIONS, MAX_EXTRAPOLATION, PREDICTORS, run_peel
@@ -59,6 +61,52 @@ def _finite_positive(name, value):
 MAX_ELEMENT_LENGTH = 5.0
 #: Meshes finer than this get a :class:`PeelWarning` about the time per peel.
 LARGE_MESH = 5000
+#: Shortest FE element (L0) a setup accepts: the energies converge at second order in the
+#: element length (0.5 % at 2.5 L0), so below 1e-3 L0 (a thousandth of a nanometre, 1/400 of
+#: the van der Waals range r0) a finer mesh changes nothing above the Newton tolerance.
+MIN_ELEMENT_LENGTH = 1e-3
+#: Peak memory of one peel per FE element (bytes): 1.6 KB measured at 1e5 elements
+#: (benchmarks/peel_memory.py), rounded up; the design sensitivities keep every state besides.
+PEEL_BYTES_PER_ELEMENT = 1700
+#: Time of one peel per FE element on one core (s): 50-60 us measured on the reference strip
+#: from 200 to 20000 elements (benchmarks/peel_memory.py); designs that fold take longer.
+PEEL_SECONDS_PER_ELEMENT = 5e-5
+#: Share of the machine's memory the peels running at the same time may take.
+MEMORY_SHARE = 0.5
+
+
+def machine_memory():
+    """Physical memory of this machine in bytes (None where the OS does not tell)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def max_elements(length, concurrent=1):
+    """The most FE elements a peel of a strip of ``length`` may have when ``concurrent`` peels
+    run at once, and why: ``(n, reason)``. Elements no shorter than
+    :data:`MIN_ELEMENT_LENGTH`, and the peels' memory (:data:`PEEL_BYTES_PER_ELEMENT`) within
+    :data:`MEMORY_SHARE` of this machine's memory."""
+    n_len = int(length / MIN_ELEMENT_LENGTH)
+    mem = machine_memory()
+    if mem is None:
+        return n_len, f"elements no shorter than {MIN_ELEMENT_LENGTH:g} L0"
+    n_mem = int(MEMORY_SHARE * mem / (concurrent * PEEL_BYTES_PER_ELEMENT))
+    if n_mem < n_len:
+        return n_mem, (f"{concurrent} peel(s) at once of {PEEL_BYTES_PER_ELEMENT / 1e3:g} KB "
+                       f"per element within {100 * MEMORY_SHARE:g} % of this machine's "
+                       f"{mem / 2**30:.0f} GiB")
+    return n_len, (f"elements no shorter than {MIN_ELEMENT_LENGTH:g} L0: finer changes "
+                   f"nothing above the solver's tolerance")
+
+
+def mesh_cost(n_elements):
+    """``"about X s and Y MB per peel"`` for a mesh of ``n_elements`` (the estimates above)."""
+    t = PEEL_SECONDS_PER_ELEMENT * n_elements
+    m = PEEL_BYTES_PER_ELEMENT * n_elements
+    size = f"{m / 1e9:.2g} GB" if m >= 1e9 else f"{m / 1e6:.0f} MB"
+    return f"about {t:.2g} s and {size} per peel on one core"
 
 
 class PeelWarning(UserWarning):
@@ -103,6 +151,8 @@ class Strip:
             if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
                 bad = arr[~(np.isfinite(arr) & (arr > 0))][0]
                 raise ValueError(f"strip.{name} values must be finite and > 0, got {bad!r}")
+            if name != "modulus":
+                check_section(f"strip.{name}", arr, self.length, name)
             object.__setattr__(self, name, tuple(float(x) for x in arr))
         if not callable(self.height) and not callable(self.width) \
                 and len(self.height) != len(self.width):
@@ -391,10 +441,16 @@ class PeelSetup:
                 f"resolve the peel front (measured on the reference strip: energies off by 2-4 % "
                 f"at 5 L0, 34-42 % at 10 L0); allowed: n_elements >= "
                 f"{math.ceil(self.strip.length / MAX_ELEMENT_LENGTH)}")
+        n_max, why = max_elements(self.strip.length)
+        if self.solver.n_elements > n_max:
+            raise ValueError(
+                f"solver.n_elements = {self.solver.n_elements}: more than this machine can "
+                f"peel usefully ({mesh_cost(self.solver.n_elements)}); allowed: n_elements "
+                f"<= {n_max} ({why})")
         if self.solver.n_elements > LARGE_MESH:
-            warnings.warn(f"solver.n_elements = {self.solver.n_elements}: each peel takes about "
-                          f"{0.05e-3 * self.solver.n_elements:.2g} s or more (about 0.05 ms per "
-                          f"element on one core)", PeelWarning, stacklevel=3)
+            warnings.warn(f"solver.n_elements = {self.solver.n_elements}: "
+                          f"{mesh_cost(self.solver.n_elements)}, more for designs that fold",
+                          PeelWarning, stacklevel=3)
         snaps = tuple(float(s) for s in self.snapshot_u)
         if any(not math.isfinite(s) or s < 0 for s in snaps):
             raise ValueError(f"snapshot_u must be finite lifts >= 0, got {self.snapshot_u!r}")
@@ -435,6 +491,8 @@ class PeelSetup:
         ``solver`` (see :class:`Solver`), ``snapshot_u``.  Lengths may be
         given as ``"200 nm"``, the Hamaker constant as ``"1e-19 J"``, E as ``"2 GPa"``
         (E other than 2 GPa rescales nothing: the model is in E units, so it must be 1).
+        ``height`` and ``width`` are lists of nodal values, or one value (``25``,
+        ``"25 nm"``) for a uniform strip.
         """
         if "backend" in d:
             raise ValueError(f"backend = {d['backend']!r}: the setup has no backend any more (the "
@@ -452,9 +510,21 @@ class PeelSetup:
                              + ([f"missing {missing}"] if missing else []))
             raise ValueError(f"strip: {what}; allowed: height, width (both required), length")
         L = units.nondimensional(sd.pop("length", 200.0), "length", "strip.length")
-        conv = lambda v, n: (v if callable(v) else [units.nondimensional(x, "length",
-                                                                        f"strip.{n}")
-                                                    for x in v])
+
+        def conv(v, n):
+            # a callable of S, nodal values (numbers or quantities), or one value (a number or
+            # a quantity such as "25 nm"): a uniform strip
+            if callable(v):
+                return v
+            if isinstance(v, (str, numbers.Real)) and not isinstance(v, bool):
+                x = units.nondimensional(v, "length", f"strip.{n}")
+                return [x, x]
+            if not isinstance(v, (list, tuple, np.ndarray)):
+                raise ValueError(f"strip.{n} must be a length (e.g. 25 or \"25 nm\"), a list of "
+                                 f"nodal lengths or a callable of S, got {v!r}")
+            return [units.nondimensional(x, "length", f"strip.{n}[{i}]")
+                    for i, x in enumerate(v)]
+
         strip = Strip(conv(sd.pop("height"), "height"), conv(sd.pop("width"), "width"), L)
         md = dict(d.get("material", {}))
         if "E" in md:
@@ -658,14 +728,16 @@ def check_humps(humps):
         raise ValueError(f"humps must be an integer >= 0, got {humps!r}")
 
 
-def warm_kernels():
-    """Compile (first run) or load from the cache every numba kernel of a peel and of its
-    sensitivities, by peeling a small strip; returns the seconds it took. A process calls it
-    before it times peels (the CLI, each pool worker): a kernel's first call otherwise lands
-    in the first peel's timing (0.75 s from the cache, ~45 s compiling)."""
+def warm_kernels(sensitivities=True):
+    """Compile (first run) or load from the cache every numba kernel of a peel and (with
+    ``sensitivities``) of its sensitivities, by peeling a small strip; returns the seconds it
+    took. A process calls it before it times peels (the CLI, each pool worker): a kernel's
+    first call otherwise lands in the first peel's timing (0.75 s from the cache, about a
+    minute compiling; a run without gradients leaves the sensitivities' ~8 s out)."""
     t0 = time.perf_counter()
-    simulate(PeelSetup(Strip.uniform(length=40.0), solver=Solver(n_elements=8, accuracy=1e-2)),
-             sensitivities=True, humps=1)
+    simulate(PeelSetup(Strip.uniform(height=15.0, length=40.0),
+                       solver=Solver(n_elements=8, accuracy=1e-2)),
+             sensitivities=sensitivities, humps=1 if sensitivities else 0)
     return time.perf_counter() - t0
 
 

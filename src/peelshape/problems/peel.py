@@ -83,7 +83,8 @@ from peelshape.evaluation import SerialRunner, limit_threads
 from peelshape.geometry import DesignSpace
 from peelshape.operators.kernels import repair_designs
 from peelshape.simulate import (COLUMNS, Adhesion, PeelSetup, PeelWarning, Solver, Strip,
-                                check_humps, check_sensitivity_setup, simulate)
+                                check_humps, check_sensitivity_setup, max_elements, mesh_cost,
+                                simulate)
 
 __all__ = [
     "FAILED_COST",
@@ -467,6 +468,11 @@ class PeelProblem(Problem):
             raise ValueError(f"n_el_h must be a positive integer multiple of n_el_opt = "
                              f"{space.n_el_opt} (the FE mesh must contain the design nodes), "
                              f"got {n_el_h!r}")
+        n_max, why = max_elements(L)
+        if 2 * n_el_h > n_max:  # a study's refined re-peel check peels at 2 n_el_h
+            raise ValueError(f"n_el_h must be at most {n_max // 2} (a study's refined check "
+                             f"peels at 2 n_el_h, and a peel at most {n_max} elements: {why}; "
+                             f"this mesh: {mesh_cost(n_el_h)}), got {n_el_h!r}")
         return space, contact_length, n_el_h
 
     def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._jit import kernel
+from ..interrupt import STOP, peeling, raise_if_stopped
 from ..fem.fast import (NROWS, NSYM, PRESCRIBED, THICK, apply_dirichlet, assemble, diag_col,
                         entry, expand_symmetric, is_symmetric, ldlt_factor, ldlt_subst,
                         lu_factor, lu_subst, workspace)
@@ -78,6 +79,8 @@ _THICK_MIN_COS = 1e-3
 # status codes of _peel
 RUNNING, DETACHED_FOLD, DETACHED_FOLD_MOVING, DETACHED_GRADUAL = 0, 1, 2, 3
 FAIL_START, FAIL_UMAX, FAIL_STEPS, FAIL_NEWTON, FAIL_RELAX = 4, 5, 6, 7, 8
+# ... and of a peel stopped by a signal (:mod:`peelshape.interrupt`): never a result
+STOPPED = 9
 
 @kernel
 def _admissible(q, model, law, gap_min):
@@ -270,12 +273,13 @@ def _relax_start(qn, model, law, Dg, W):
 
 @kernel
 def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget,
-                   n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W):
+                   n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, stop):
     # acceptance as path._descends: energy down, or unchanged to round-off with the
     # residual down
     """PeelDriver._relax_descent: damped-Newton descent of the total energy from ``qn``
     (updated in place).  Returns ``(done, have_state, Pi_int, Pi_adh, n_newton, n_relax)``;
-    ``W.R`` holds the residual at the returned ``qn``."""
+    ``W.R`` holds the residual at the returned ``qn``.  A stop asked for (``stop[0] != 0``)
+    ends it, not done."""
     R, ab, rhs, trial, ipiv, abw, ag, AW = W
     ndof = qn.shape[0]
     o = diag_col(ab)
@@ -285,6 +289,8 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
     merit = e_int + e_adh
     c = RELAX_START
     for _ in range(budget):
+        if stop[0] != 0:
+            break
         res = _residual_norm(R, free)
         if not math.isfinite(res):
             return False, False, e_int, e_adh, n_newton, n_relax
@@ -322,7 +328,7 @@ def _relax_descent(qn, model, law, fixed, free, tol, gap_min, thresh, follow, bu
 
 @kernel
 def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budget, easy,
-                max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W):
+                max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W, stop):
     """PeelDriver._relax_flow: backward-Euler pseudo-transient steps from ``qn`` (updated in
     place), for the non-conservative force modes.  Same returns as :func:`_relax_descent`.
     ``q_old`` and ``R_acc`` are work arrays."""
@@ -334,7 +340,7 @@ def _relax_flow(qn, model, law, fixed, free, tol, gap_min, thresh, follow, budge
     c = FLOW_START
     q_old[:] = qn
     used = 0
-    while used < budget:
+    while used < budget and stop[0] == 0:
         qn[:] = q_old
         ok = False
         itk = 0
@@ -437,15 +443,18 @@ def _predict(q, u_new, qn, hist_q, hist_u, n_hist, extrapolate, model, law, fixe
     return have, solved
 
 
-@kernel
+@kernel(nogil=True)
 def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
           out_u, out_P, out_Ei, out_Ea, out_W, out_seg, out_snap, out_snap_u, out_rel_u,
-          out_rel_E, counters, floats, keep):
+          out_rel_E, counters, floats, keep, stop):
     """Run the peel.  Returns ``(status code, states)``; the equilibrium states go to the
     ``out_*`` arrays (lift, force, Pi_int, Pi_adh, Pi_ext, branch number), the snaps to
     ``out_rel_u``, ``out_rel_E`` (lift and released energy).  With ``keep`` the full state of
     every recorded equilibrium is kept: ``states[i]`` (shape (>= n_records, ndof), a buffer
     that doubles when full) is the state of record ``i``; without, ``states`` is empty.
+    ``stop`` (1 element, :data:`peelshape.interrupt.STOP`): the peel ends with
+    :data:`STOPPED` before the next load step (or relaxation iteration) once it is non-zero;
+    the GIL is released meanwhile, so that another thread can set it.
 
     fopt = (du_max, growth, tolerance, gap_min, u_max, detach_fraction, extrapolate (0/1),
             follow_final_snap (0/1), accuracy)
@@ -529,6 +538,9 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
     h_half = 0.5 * model[7].max() if model[7].shape[0] > 0 else 1.0   # rotation -> length
     status = RUNNING
     while status == RUNNING:
+        if stop[0] != 0:
+            status = STOPPED
+            break
         if n_steps >= max_steps:
             status = FAIL_STEPS
             break
@@ -645,11 +657,11 @@ def _peel(q_ref, model, law, fixed, fopt, iopt, contact_energy, snap_u,
         if symmetric:
             done, have_state, e_int, e_adh, n_newton, n_relax = _relax_descent(
                 qn, model, law, fixed, free, tol, gap_min, thresh, follow, relax_budget,
-                n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W)
+                n_newton, n_relax, max_newton, Dg, ab_acc, R_acc, W, stop)
         else:
             done, have_state, e_int, e_adh, n_newton, n_relax = _relax_flow(
                 qn, model, law, fixed, free, tol, gap_min, thresh, follow, relax_budget,
-                easy, max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W)
+                easy, max_it, n_newton, n_relax, max_newton, Dg, q_old, R_acc, W, stop)
         if n_newton > max_newton:
             status = FAIL_NEWTON
             break
@@ -836,7 +848,14 @@ def run_peel(model, options, contact_energy, snapshot_u=(), keep_states=False):
 
     With ``keep_states`` the record also carries ``states`` (n_records, ndof), the full state
     of every recorded equilibrium (what the path sensitivities need); the peel itself is the
-    same to the bit."""
+    same to the bit.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        (:class:`peelshape.interrupt.Terminated` for SIGTERM) when a signal asked the run to
+        stop (:func:`peelshape.interrupt.stop_on_signals`): before the peel, or after the
+        kernel stopped at its next load step."""
     from ..fem.fast import law_parameters, model_arrays
 
     arrays = model_arrays(model)
@@ -859,10 +878,13 @@ def run_peel(model, options, contact_energy, snapshot_u=(), keep_states=False):
     out_rel = [np.zeros(n_max) for _ in range(2)]
     counters = np.zeros(10, np.int64)
     floats = np.zeros(2)
-    status, states = _peel(model.q_ref.copy(), arrays, law, fixed, fopt, iopt,
-                           float(contact_energy), snaps, out[0], out[1], out[2], out[3],
-                           out[4], out_seg, out_snap, out_snap_u, out_rel[0], out_rel[1],
-                           counters, floats, bool(keep_states))
+    raise_if_stopped()
+    with peeling():     # a signal meanwhile sets STOP, which the kernel reads
+        status, states = _peel(model.q_ref.copy(), arrays, law, fixed, fopt, iopt,
+                               float(contact_energy), snaps, out[0], out[1], out[2], out[3],
+                               out[4], out_seg, out_snap, out_snap_u, out_rel[0], out_rel[1],
+                               counters, floats, bool(keep_states), STOP)
+    raise_if_stopped()  # a stopped peel is no result: the run stops here, at a safe point
     n = int(counters[0])
     n_snaps = int(counters[2])
     rec = PathRecord(out[0][:n].copy(), out[1][:n].copy(), out[2][:n].copy(),

@@ -32,6 +32,7 @@ from . import schema
 from .schema import FIELDS, KINDS, REQUIRED
 
 __all__ = ["ConfigError", "ConfigWarning", "load_config", "resolve_config", "parse_yaml",
+           "parse_override", "apply_overrides",
            "dump_config", "member_configs", "problem_space", "solver_options", "n_el_h_of"]
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -773,8 +774,60 @@ def resolve_config(data, *, source="<config>", base_dir=None, quick=False, name_
     return cfg
 
 
-def load_config(path, quick=False):
-    """Read, validate and resolve the study file ``path`` (see :func:`resolve_config`)."""
+def parse_override(item):
+    """``"KEY=VALUE"`` (``--set``) as ``(dotted key, value)``, the value read as YAML like a
+    study file's (``2``, ``1e-4``, ``[V, I]``, ``{name: ga}``, ``null``)."""
+    key, sep, text = str(item).partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set {item!r}: expected KEY=VALUE with a dotted key, e.g. "
+                          "--set problem.c_p=2 or --set algorithm.options.n_total=50")
+    try:
+        value = yaml.load(text, Loader=_Loader) if text.strip() else None
+    except (yaml.YAMLError, ConfigError) as exc:
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"--set {item!r}: the value is not valid YAML ({what})") from None
+    return key, _plain(value)
+
+
+def apply_overrides(data, overrides, source="<config>"):
+    """``data`` (a parsed study mapping) with the ``(dotted key, value)`` pairs set, creating
+    sections as needed; the loader then checks them like the file's own keys. With a
+    ``quick:`` section present the pairs go there too, so that they also win over ``--quick``.
+
+    Raises
+    ------
+    ConfigError
+        When a key runs through a value that is not a section.
+    """
+    data = copy.deepcopy(data)
+    for key, value in overrides:
+        targets = [data]
+        if key.split(".")[0] not in ("kind", "name", "quick"):
+            targets.append(data.setdefault("quick", {}) if isinstance(data.get("quick"), dict)
+                           or data.get("quick") is None else None)
+        for root in targets:
+            if root is None:
+                continue
+            node = root
+            parts = key.split(".")
+            for i, part in enumerate(parts[:-1]):
+                nxt = node.get(part)
+                if nxt is None:
+                    nxt = node[part] = {}
+                if not isinstance(nxt, dict):
+                    raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:i + 1])} is "
+                                      f"{nxt!r}, not a section with keys")
+                node = nxt
+            node[parts[-1]] = copy.deepcopy(value)
+    return data
+
+
+def load_config(path, quick=False, overrides=()):
+    """Read, validate and resolve the study file ``path`` (see :func:`resolve_config`).
+
+    ``overrides``: ``(dotted key, value)`` pairs (:func:`parse_override`, the CLI's ``--set``,
+    ``--seed``, ``--generations``) set over the file's keys before the checks."""
     path = Path(path)
     source = str(path)
     try:
@@ -785,6 +838,9 @@ def load_config(path, quick=False):
         raise ConfigError(f"{source}: not a text study file (byte {exc.start} is not UTF-8); "
                           "a study file is YAML text") from None
     data = parse_yaml(text, source)
+    if overrides:
+        data = apply_overrides(data, overrides, source)
+        source += " (with " + " ".join(f"--set {k}={v!r}" for k, v in overrides) + ")"
     return resolve_config(data, source=source, base_dir=path.parent, quick=quick,
                           name_default=path.stem)
 

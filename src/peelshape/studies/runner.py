@@ -23,8 +23,49 @@ from .population import HV_REFERENCE, hypervolume, update_archive
 
 __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "LOG_COLUMNS",
            "LOG_COLUMNS_MO", "HV_REFERENCE", "REFINED_CHECK_LIMIT", "run_study",
+           "uses_gradients", "check_run_resources",
            "machine_description", "read_summary", "is_finished", "hypervolume",
            "update_archive", "place_against_fronts", "best_within_budget"]
+
+
+def uses_gradients(cfg):
+    """Whether a resolved study runs a gradient method (its peels form sensitivities)."""
+    from ..algorithms.gradient import METHODS
+
+    names = [cfg.get("algorithm", {}).get("name")] + [a.get("name") for a in
+                                                      cfg.get("algorithms", [])]
+    return any(n in METHODS or n == "hybrid" for n in names)
+
+
+def _meshes(cfg):
+    """``(length, n_el_h)`` of every problem a resolved study peels."""
+    from .config import member_configs, n_el_h_of
+
+    problems = [cfg["problem"]] if "problem" in cfg else []
+    if cfg["kind"] == "family":
+        problems += [c["problem"] for _, c in member_configs(cfg)]
+    return [(p["length"], n_el_h_of(p)) for p in problems if "n_el_opt" in p]
+
+
+def check_run_resources(cfg, workers=1, dask=None):
+    """Refuse (RunError) a study whose peels at once (``workers`` on this machine) would not
+    fit its memory, or a worker count above :func:`peelshape.evaluation.max_local_workers`
+    (no peel is run)."""
+    from ..evaluation import check_workers
+    from ..simulate import max_elements, mesh_cost
+
+    local = dask is None or dask == "local"
+    try:
+        check_workers("workers", workers, local=local)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+    concurrent = workers if local else 1
+    for length, n in _meshes(cfg):
+        n_max, why = max_elements(length, concurrent)
+        if n > n_max:
+            raise RunError(f"problem.n_el_h = {n} with {workers} worker(s): more than this "
+                           f"machine holds ({mesh_cost(n)}); allowed: n_el_h <= {n_max} "
+                           f"({why}), or fewer workers")
 
 
 def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=print,
@@ -74,7 +115,9 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
     kind = KINDS.get(cfg["kind"])
     if kind is None:
         raise RunError(f"unknown study kind {cfg['kind']!r}; allowed: {', '.join(KINDS)}")
-    runner = make_runner(workers, dask) if kind.USES_RUNNER else None
+    check_run_resources(cfg, workers, dask)
+    runner = (make_runner(workers, dask, warm_sensitivities=uses_gradients(cfg))
+              if kind.USES_RUNNER else None)
     context = Context(runner=runner, workers=workers, resume=resume, progress=progress,
                       source=source, quick=quick,
                       allow_provenance_change=allow_provenance_change)

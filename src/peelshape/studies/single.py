@@ -21,15 +21,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..problems.peel import peel_setup, reference_energies, weighted_cost
+from ..problems.peel import WeightedPeelProblem, peel_setup, reference_energies, weighted_cost
 from ..simulate import simulate
 from .checkpoint import write_text_atomic
 from .tables import csv_rows
 
-__all__ = ["read_design_csv", "run_settings", "peel_csv", "SNAPSHOT_FRACTIONS"]
+__all__ = ["read_design_csv", "run_settings", "plan_peel", "peel_csv", "SNAPSHOT_FRACTIONS",
+           "MAX_ROWS"]
 
 #: Lifts u / u_inf of the stored deformed shapes (as a study's default output).
 SNAPSHOT_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.95)
+
+#: Most design nodes a CSV may have: a design mesh as fine as the finest FE mesh a study may
+#: peel at (the FE mesh contains the design nodes; :func:`peelshape.simulate.max_elements`).
+MAX_ROWS = 100001
 
 _E_L0_3_IN_1E18_J = 2.0  # 1 E L0^3 = 2e-18 J (E = 2 GPa, L0 = 1 nm)
 _E_L0_2_IN_NN = 2.0      # 1 E L0^2 = 2 nN
@@ -42,15 +47,26 @@ def read_design_csv(path):
     Raises
     ------
     ValueError
-        A missing column, a non-number, fewer than 2 rows, or nodes not equally spaced from 0.
+        A missing column, a non-number, fewer than 2 rows, more than :data:`MAX_ROWS`, or
+        nodes not equally spaced from 0.
     """
     path = Path(path)
-    rows = list(csv_rows(path))
+    rows = []
+    try:
+        for row in csv_rows(path):
+            rows.append(row)
+            if len(rows) > MAX_ROWS:
+                raise ValueError(f"{path}: more than {MAX_ROWS} rows (design nodes); a design "
+                                 f"has at most {MAX_ROWS} nodes (the FE mesh needs elements "
+                                 "no shorter than the simulator allows)")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a text CSV (byte {exc.start} is not UTF-8)") from None
     if len(rows) < 2:
         raise ValueError(f"{path}: needs a header S,H,W and at least 2 rows, got {len(rows)}")
     missing = [c for c in ("S", "H", "W") if c not in rows[0]]
     if missing:
-        raise ValueError(f"{path}: missing column(s) {missing}; the columns are S,H,W")
+        raise ValueError(f"{path}: missing column(s) {missing} (columns found: "
+                         f"{', '.join(map(str, rows[0]))}); the columns are S,H,W")
     cols = ("S", "H", "W", "E") if "E" in rows[0] else ("S", "H", "W")
     try:
         S, H, W, *E = (np.array([float(r[c]) for r in rows]) for c in cols)
@@ -79,6 +95,43 @@ def run_settings(folder):
         out["run_best_psi"] = float(s["best_psi"])
     return out
 
+
+
+def plan_peel(path, *, n_el_h=None, contact_length=None, solver_options=None, c_p=None,
+              c_c=None, use_run_settings=True):
+    """The settings :func:`peel_csv` peels ``path`` with (the same arguments), every rule
+    checked, no peel run: a dict with ``S, H, W, E`` (arrays), ``job`` (the arguments of
+    :func:`~peelshape.problems.peel.peel_setup`), ``L``, ``n_el_opt``, ``n_el_h``,
+    ``contact_length``, ``solver_options``, ``c_p``, ``c_c`` and ``run`` (the run's settings
+    or ``{}``).
+
+    Raises
+    ------
+    ValueError
+        Naming the file or the field, the value and what is allowed.
+    """
+    path = Path(path)
+    S, H, W, E = read_design_csv(path)
+    L = float(S[-1])
+    n_el_opt = len(S) - 1
+    run = run_settings(path.parent) if use_run_settings else None
+    base = run or {}
+    opts = dict(base.get("solver_options", {}))
+    opts.update(solver_options or {})
+    n_el_h = int(n_el_h if n_el_h is not None else base.get("n_el_h") or 4 * n_el_opt)
+    if n_el_h % n_el_opt:
+        raise ValueError(f"n_el_h must be a multiple of the design's {n_el_opt} elements (the FE "
+                         f"mesh must contain the design nodes), got {n_el_h}")
+    Lc = float(contact_length if contact_length is not None
+               else base.get("contact_length") or 0.5 * L)
+    c_p, c_c = WeightedPeelProblem.check_weights(c_p if c_p is not None else base.get("c_p", 1.0),
+                                                 c_c if c_c is not None else base.get("c_c", 1.0))
+    job = (tuple(map(float, H)), tuple(map(float, W)), L, Lc, n_el_h, opts, False,
+           None if E is None else tuple(map(float, E)))
+    peel_setup(*job)    # every rule of the design and the options, before any peel
+    return {"S": S, "H": H, "W": W, "E": E, "job": job, "L": L, "n_el_opt": n_el_opt,
+            "n_el_h": n_el_h, "contact_length": Lc, "solver_options": opts, "c_p": c_p,
+            "c_c": c_c, "run": base}
 
 
 def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=None,
@@ -111,24 +164,13 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
     dict
         The content of ``peel.json``.
     """
+    plan = plan_peel(path, n_el_h=n_el_h, contact_length=contact_length,
+                     solver_options=solver_options, c_p=c_p, c_c=c_c,
+                     use_run_settings=use_run_settings)
     path = Path(path)
-    S, H, W, E = read_design_csv(path)
-    L = float(S[-1])
-    n_el_opt = len(S) - 1
-    run = run_settings(path.parent) if use_run_settings else None
-    base = run or {}
-    opts = dict(base.get("solver_options", {}))
-    opts.update(solver_options or {})
-    n_el_h = int(n_el_h if n_el_h is not None else base.get("n_el_h") or 4 * n_el_opt)
-    if n_el_h % n_el_opt:
-        raise ValueError(f"n_el_h must be a multiple of the design's {n_el_opt} elements (the FE "
-                         f"mesh must contain the design nodes), got {n_el_h}")
-    Lc = float(contact_length if contact_length is not None
-               else base.get("contact_length") or 0.5 * L)
-    c_p = float(c_p if c_p is not None else base.get("c_p", 1.0))
-    c_c = float(c_c if c_c is not None else base.get("c_c", 1.0))
-    job = (tuple(map(float, H)), tuple(map(float, W)), L, Lc, n_el_h, opts, False,
-           None if E is None else tuple(map(float, E)))
+    S, H, W, E, job = plan["S"], plan["H"], plan["W"], plan["E"], plan["job"]
+    L, n_el_opt, n_el_h, Lc = plan["L"], plan["n_el_opt"], plan["n_el_h"], plan["contact_length"]
+    opts, c_p, c_c, base = plan["solver_options"], plan["c_p"], plan["c_c"], plan["run"]
     ref = reference_energies(L, n_el_h, opts)
     first = simulate(peel_setup(*job))
     snaps = sorted({round(f * first.u_detach, 9) for f in snapshot_fractions})
@@ -159,6 +201,7 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
     if "run_best_psi" in base:
         summary["run_best_psi"] = base["run_best_psi"]
         summary["psi_minus_run"] = None if psi is None else psi - base["run_best_psi"]
+    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"  # fails before any file
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     arrays = {"u": np.asarray(res.u), "P": np.asarray(res.peel_force),
@@ -173,5 +216,5 @@ def peel_csv(path, out_dir, *, n_el_h=None, contact_length=None, solver_options=
         arrays[f"snapshot/{j}/axis"] = snap.axis
         arrays[f"snapshot/{j}/lower"] = snap.lower_surface
     np.savez_compressed(out / "peel.npz", **arrays)
-    write_text_atomic(out / "peel.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    write_text_atomic(out / "peel.json", text)
     return summary

@@ -40,6 +40,9 @@ def append_csv(path, columns, rows):
 
 
 def csv_rows(path):
-    """The rows of a run's CSV (``#`` comment lines skipped), as dicts, lazily."""
-    with open(path) as f:
-        yield from csv.DictReader(line for line in f if not line.startswith("#"))
+    """The rows of a run's CSV (``#`` comment lines skipped), as dicts, lazily; a UTF-8 byte
+    order mark (spreadsheet exports) and spaces around the column names are ignored."""
+    with open(path, encoding="utf-8-sig") as f:
+        reader = csv.DictReader(line for line in f if not line.startswith("#"))
+        for row in reader:
+            yield {(k.strip() if isinstance(k, str) else k): v for k, v in row.items()}
