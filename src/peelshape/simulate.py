@@ -105,7 +105,7 @@ def mesh_cost(n_elements):
     """``"about X s and Y MB per peel"`` for a mesh of ``n_elements`` (the estimates above)."""
     t = PEEL_SECONDS_PER_ELEMENT * n_elements
     m = PEEL_BYTES_PER_ELEMENT * n_elements
-    size = f"{m / 1e9:.2g} GB" if m >= 1e9 else f"{m / 1e6:.0f} MB"
+    size = f"{m / 1e9:.2g} GB" if m >= 1e9 else f"{m / 1e6:.3g} MB"
     return f"about {t:.2g} s and {size} per peel on one core"
 
 

@@ -93,6 +93,19 @@ def _sorted(pop):
     return pop[rank_order(pop.get("F"), pop.get("CV"))]
 
 
+class PaperGAOutput(SingleObjectiveOutput):
+    """pymoo's single-objective display (``verbose=True``), its ``f_avg`` taken over the
+    population's feasible designs less the discarded mutants: their cost is ``discard_cost``
+    (1e30) until step 2 drops them, and averaged in, the column read 1e28."""
+
+    def update(self, algorithm):
+        super().update(algorithm)
+        f, feas = algorithm.pop.get("f", "feas")
+        keep = np.asarray(feas, dtype=bool) & (np.asarray(f, dtype=float)
+                                               < algorithm.discard_cost)
+        self.f_avg.set(float(np.mean(f[keep])) if np.any(keep) else None)
+
+
 class PaperGA(Algorithm):
     """The generation loop of docs/model.md §5 (single objective).
 
@@ -172,7 +185,7 @@ class PaperGA(Algorithm):
         if termination is None:
             termination = MaximumGenerationTermination(PAPER_GENERATIONS + 1)
         if output is None:
-            output = SingleObjectiveOutput()
+            output = PaperGAOutput()
         super().__init__(termination=termination, output=output, **kwargs)
         self.n_total, self.n_child = int(n_total), int(n_child)
         self.n_new, self.n_mut = int(n_new), int(n_mut)

@@ -587,6 +587,29 @@ class PeelProblem(Problem):
 
     # ---- evaluation -----------------------------------------------------------------------
 
+    def evaluate(self, X, *args, **kwargs):
+        """pymoo's ``Problem.evaluate``; ``X`` checked first: shape ``(n_var,)`` or
+        ``(m, n_var)`` of numbers (ValueError naming the shape otherwise), and a warning
+        (:class:`~peelshape.simulate.PeelWarning`) for designs with NaN or inf, which are not
+        peeled and get :data:`FAILED_COST`."""
+        try:
+            arr = np.asarray(X, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"X must be numbers, shape ({self.n_var},) or (m, {self.n_var}) "
+                             f"(nodal H then W of each design), got {type(X).__name__}") from None
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.n_var:
+            raise ValueError(f"X must have shape ({self.n_var},) or (m, {self.n_var}): "
+                             f"{self.n_var} values per design (nodal H_1..H_n, W_1..W_n"
+                             f"{', E_1..E_n' if self.design_space.graded else ''}), got shape "
+                             f"{arr.shape}")
+        bad = ~np.all(np.isfinite(arr.reshape(-1, self.n_var)), axis=1)
+        if np.any(bad):
+            warnings.warn(f"{int(bad.sum())} of {bad.size} designs in X hold NaN or inf "
+                          f"(first: design {int(np.flatnonzero(bad)[0])}): not peeled, their "
+                          f"F is FAILED_COST = {FAILED_COST:g} and G marks them infeasible",
+                          PeelWarning, stacklevel=2)
+        return super().evaluate(X, *args, **kwargs)
+
     def _evaluate(self, X, out, *args, peel_infeasible=False, humps=0, **kwargs):
         # X: (m, n_var) -> F (m, n_obj), G (m, n_constr + 1), extra keys (m,), X_eval (m, n_var)
         # peel_infeasible (evaluate(..., peel_infeasible=True)): peel designs in the box whose

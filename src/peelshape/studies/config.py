@@ -149,6 +149,11 @@ def _range_ok(f, v):
     return True
 
 
+def _a(word):
+    """``word`` with its indefinite article."""
+    return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
+
+
 def _scalar(f, value, path, ctx, line, type_):
     """Check one scalar of type ``type_`` against field ``f``; returns the converted value."""
     allowed = f.describe_allowed(ctx.kind)
@@ -189,6 +194,12 @@ def _scalar(f, value, path, ctx, line, type_):
         if choices and value not in choices:
             hint = difflib.get_close_matches(value, [str(c) for c in choices], n=1)
             dym = f" (did you mean {hint[0]!r}?)" if hint else ""
+            if path.endswith("name") and value in schema.PARETO_ALGORITHMS:
+                dym = (f" in {_a(ctx.kind)} study ({value} is a three-objective algorithm: use "
+                       f"kind: pareto with algorithms: [{{name: {value}}}])")
+            elif path.endswith("name") and value in schema.SINGLE_ALGORITHMS:
+                dym = (f" in {_a(ctx.kind)} study ({value} minimises one weighted cost: use kind: "
+                       f"optimize, or comparison for several algorithms)")
             ctx.fail(path, f"not allowed{dym}; allowed: {', '.join(map(str, choices))}",
                      value, line)
         return value

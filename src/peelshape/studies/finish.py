@@ -181,19 +181,38 @@ def _write_archive(out, algorithm, state):
     return len(F), hypervolume(F)
 
 
+def refined_check_meaning(check, refined, n_el_h, quick):
+    """What a refined re-peel check that did not pass means for the run's result (one
+    sentence; None when it passed)."""
+    if check.get("passed"):
+        return None
+    delta = check.get("delta")
+    what = (f"Psi moves by {100 * delta:+.3f} %" if delta is not None else
+            f"the refined peel did not detach ({refined.get('status')})")
+    if quick:
+        return (f"{what} on the refined mesh: expected with --quick, whose coarse mesh "
+                f"(n_el_h = {n_el_h}) is for trying the study out; its Psi is not converged")
+    return (f"{what} on the refined mesh (limit {100 * check['limit']:g} %): the run's Psi is "
+            f"only good to about that much, and the optimiser may have preferred designs for "
+            f"the coarse mesh's error; rerun with a finer mesh (e.g. --set "
+            f"problem.n_el_h={2 * n_el_h}) before trusting the ranking")
+
+
 def _refined_check(spec, summary, progress):
-    """``summary["refined_check"]`` from ``summary["refined"]``; a failure is printed."""
+    """``summary["refined_check"]`` from ``summary["refined"]``; a failure is printed with
+    what it means for the result (:func:`refined_check_meaning`)."""
     ref = summary["refined"]
     delta = ref["rel_diff"]
     passed = delta is not None and abs(delta) <= REFINED_CHECK_LIMIT
-    summary["refined_check"] = {"delta": delta, "limit": REFINED_CHECK_LIMIT, "passed": passed}
+    check = {"delta": delta, "limit": REFINED_CHECK_LIMIT, "passed": passed}
+    meaning = refined_check_meaning(check, ref, ref["n_el_h"] // 2, bool(spec.quick))
+    if meaning:
+        check["meaning"] = meaning
+    summary["refined_check"] = check
     if not passed:
-        what = (f"Psi differs by {100 * delta:+.3f} %" if delta is not None else
-                f"the refined peel did not detach ({ref.get('status')})")
-        progress(f"[{spec.label}] warning: refined re-peel check failed: at n_el_h = "
-                 f"{ref['n_el_h']}, accuracy = {ref['accuracy']:g}: {what} (limit "
-                 f"{100 * REFINED_CHECK_LIMIT:g} %): the mesh or the accuracy is too coarse "
-                 "for this design")
+        head = "note" if spec.quick else "warning: refined re-peel check failed"
+        progress(f"[{spec.label}] {head}: at n_el_h = {ref['n_el_h']}, accuracy = "
+                 f"{ref['accuracy']:g}: {meaning}")
 
 
 def finish_run(spec, out, algorithm, state, t_start, elapsed0, runner, progress):

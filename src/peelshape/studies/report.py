@@ -126,6 +126,67 @@ def _diff(ours, paper):
     return f"{d:+.4f}", f"{100.0 * d / paper:+.2f} %" if paper else "-"
 
 
+#: The plots of a run folder (drawn by ``peelshape run`` unless ``--no-plots``, or by
+#: ``peelshape plot DIR``; peelshape.plotting.run_figures) and what each shows.
+RUN_PLOTS = (("best_shape.png", "the best design: height H(S) above, the width W(S) seen from "
+              "above below (paper Fig. 6)"),
+             ("convergence.png", "the best and the median Psi of the population against the "
+              "generation"),
+             ("peel_force.png", "peel force P against lift u of the best design (and of the "
+              "benchmark shape, if compared; paper Fig. 7b)"),
+             ("deformed.png", "the best design deformed at several lifts (paper Fig. 7a)"))
+
+
+def _glossary(summary, multi):
+    """What the report's quantities are, for a reader who has not read the paper."""
+    p = summary["parameters"]
+    ref_psi = 1.0 + p["c_p"] + p["c_c"] if p.get("c_p") is not None else 3.0
+    lines = ["## What the numbers mean", "",
+             "A strip of height H(S) and width W(S) (S along its length L) sticks to a flat "
+             "substrate by van der Waals adhesion over its last L_c and is peeled off by "
+             "lifting its other end by u until it lets go (u_inf). Three energies of that peel "
+             "describe a design: the work it takes to peel it off (Pi_ext^inf, higher: it holds "
+             "better), the largest strain energy stored on the way (Pi_int^max, lower: less "
+             "strain) and the adhesion energy of its contact (Pi_c^inf, higher: it sticks over "
+             "more area). Each is divided by the same energy of the reference strip (a "
+             "rectangle, H = 25, W = 150) and then written with a bar.", ""]
+    if multi:
+        lines += ["- The run searches the Pareto front of the three barred energies (no weights); "
+                  "its hypervolume (higher is better) measures how much of the objective space "
+                  "the front dominates.",
+                  f"- **Psi** (the paper's eq. (12)) = c_p / bar Pi_ext^inf + bar Pi_int^max + "
+                  f"c_c / bar Pi_c^inf ranks the front's members here at c_p = c_c = 1: **lower "
+                  f"is better**, the reference strip has Psi = 3."]
+    else:
+        lines.append(f"- **Psi** (the cost the optimiser minimises, the paper's eq. (12)) = "
+                     f"c_p / bar Pi_ext^inf + bar Pi_int^max + c_c / bar Pi_c^inf, here with "
+                     f"c_p = {p['c_p']:g}, c_c = {p['c_c']:g}: **lower is better**; the "
+                     f"reference strip has Psi = {ref_psi:g}.")
+    lines += ["- **V / V_max**: the strip's volume over the largest allowed (a constraint, "
+              "<= 1).",
+              "- **X(L) / L**: where the strip's tip lies in the unloaded (reference) shape, as "
+              "a share of its length: the axis of a strip whose height varies is curved, so "
+              "it ends short of X = L.",
+              "- **evaluations** count designs evaluated; a design that breaks a geometric "
+              "constraint is not peeled. **peel-equivalents** count the cost in peels of the "
+              "reference's kind: a peel is 1, an evaluation with design gradients its measured "
+              "cost in peels.",
+              "- **segments**: the sessions the run ran in (1: uninterrupted; each `--resume` "
+              "after a stop adds one, with the same result as an uninterrupted run).",
+              "- **refined re-peel**: the best design peeled again on a twice finer FE mesh at "
+              "half the accuracy; if Psi moves by more than the limit, the mesh was too coarse "
+              "to trust the result.", ""]
+    return lines
+
+
+def _plot_lines(kind_plots=RUN_PLOTS):
+    lines = ["## Plots", "", "Drawn beside this report by `peelshape run` (unless `--no-plots`; "
+             "`peelshape plot DIR` draws them again from the saved files):", ""]
+    for name, what in kind_plots:
+        lines += [f"![{name}]({name})", "", f"*{name}*: {what}.", ""]
+    return lines
+
+
 def _setting_note(summary):
     p = summary["parameters"]
     notes = []
@@ -175,6 +236,7 @@ def run_report(summary):
         lines += [summary["description"].strip(), ""]
     lines += [UNITS_LINE, ""]
     multi = summary.get("kind") == "pareto"
+    lines += _glossary(summary, multi)
     if multi:
         what = ("three objectives F = (-bar Pi_ext^inf, bar Pi_int^max, -bar Pi_c^inf) "
                 "(docs/model.md §4); the best design below is the front member with the least "
@@ -226,6 +288,9 @@ def run_report(summary):
                   + ("" if row["exact_mesh"] else " (paper row for n_el_opt = 50)")
                   + ("; Psi derived from the paper's energies with eq. (12)"
                      if row["psi_derived"] else "") + " (docs/validation.md §2).", ""]
+        short = _short_run_note(summary)
+        if short:
+            lines += [short, ""]
         lines += ["| quantity | this run | paper | difference | relative |",
                   "|---|---|---|---|---|"]
         for key, label in _QUANTITIES:
@@ -269,9 +334,12 @@ def run_report(summary):
         diff = (f"{100 * ref['rel_diff']:+.3f} %" if ref.get("rel_diff") is not None
                 else f"- ({ref.get('status', 'not detached')})")
         verdict = {True: "passed", False: "FAILED", None: "-"}[check.get("passed")]
+        if check.get("passed") is False and summary.get("quick"):
+            verdict = "not converged (expected with --quick)"
         lines.append(f"- refined re-peel (n_el_h = {ref['n_el_h']}, {_refinement(ref)}): "
                      f"Psi = {fmt(ref['psi'], 6)}, relative difference {diff}; check against "
-                     f"the {100 * check['limit']:g} % limit: {verdict}")
+                     f"the {100 * check['limit']:g} % limit: {verdict}"
+                     + (f": {check['meaning']}" if check.get("meaning") else ""))
     if row and row["section"] in ("4.2", "4.5"):
         lines.append(f"- paper's description of the shape: {PAPER_NOTES['shape']}"
                      if row["section"] == "4.2" else
@@ -285,8 +353,30 @@ def run_report(summary):
     if multi:
         files += (", `front.csv` / `front_designs.npz` (the population's front), "
                   "`archive_front.csv` / `archive_designs.npz` (the archive)")
-    lines += ["", f"Files: {files}.", ""]
+    lines += [""]
+    if not multi:
+        lines += _plot_lines()
+    lines += [f"Files: {files}.", ""]
     return "\n".join(lines)
+
+
+def _short_run_note(summary):
+    """A sentence when a run is much smaller than the paper's row it is compared with."""
+    p = summary["parameters"]
+    gens = summary.get("generations")
+    short = []
+    if summary.get("quick"):
+        short.append("a `--quick` run (coarse mesh, few generations, small population)")
+    if gens is not None and gens < 400:
+        short.append(f"{gens} generations against the paper's 400")
+    if p["n_el_opt"] < 50:
+        short.append(f"a {p['n_el_opt']}-element design mesh against the paper's 50")
+    if not short:
+        return None
+    return ("**A short run against the paper's full one**: " + "; ".join(short) + ". The "
+            "paper's row is the end of its 400-generation search; a shorter search on a coarser "
+            "design mesh is expected to end higher (worse) in Psi, so the differences below "
+            "measure how far this run got, not an error of the model.")
 
 
 def _gradient_lines(grad):
