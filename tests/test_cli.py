@@ -96,7 +96,7 @@ def test_serial_run_stops_on_a_signal_and_resumes_to_the_same_result(sig, tmp_pa
 def test_a_long_peel_stops_within_a_load_step_of_the_flag():
     """The kernel reads STOP between load steps with the GIL released: set from another
     thread 0.3 s into a peel of ~3 s, the peel stops (KeyboardInterrupt) well before its end."""
-    with pytest.warns(PeelWarning, match="n_elements = 60000: about 3 s"):
+    with pytest.warns(PeelWarning, match="n_elements = 60000: at least 3 s"):
         setup = PeelSetup(Strip.uniform(), solver=Solver(n_elements=60000))
     timer = threading.Timer(0.3, lambda: STOP.__setitem__(0, int(signal.SIGINT)))
     t0 = time.perf_counter()

@@ -37,9 +37,10 @@ PROPERTY = settings(
 @st.composite
 def design_spaces(draw):
     """Random valid DesignSpace settings, V_max from barely feasible to inactive."""
-    length = draw(st.floats(10.0, 500.0))
     H_min = draw(st.floats(0.5, 20.0))
     H_max = H_min + draw(st.floats(0.5, 50.0))
+    # a beam: at least twice as long as its thickest section (geometry.MAX_HEIGHT_RATIO)
+    length = draw(st.floats(max(10.0, 2.0 * H_max), 500.0))
     W_min = draw(st.floats(0.5, 50.0))
     W_max = W_min + draw(st.floats(0.5, 300.0))
     lo, hi = length * H_min * W_min, length * H_max * W_max

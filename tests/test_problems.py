@@ -178,7 +178,8 @@ def test_unrepresentable_geometry_is_a_failed_peel(monkeypatch):
     # |H'| >= 2 raises GeometryError in the simulator: a failed peel, not an exception
     from peelshape.errors import GeometryError
 
-    record = peel_design(((8.0, 40.0), (150.0, 150.0), 10.0, 5.0, 4, {}))
+    record = peel_design(((8.0,) * 5 + (30.0,) + (8.0,) * 5, (150.0,) * 11, 100.0, 50.0, 20,
+                          {}))
     assert record["status"] == STATUS_FAILED and set(record) == set(PEEL_KEYS)
     assert all(np.isfinite(v) for v in record.values())
     problem = WeightedPeelProblem(SPACE, **COARSE)

@@ -827,14 +827,27 @@ def test_failed_refined_check_is_printed_and_recorded(tmp_path, monkeypatch):
     check = s["refined_check"]
     assert check["limit"] == 0.005 and check["delta"] == s["refined"]["rel_diff"]
     assert check["passed"] == (abs(check["delta"]) <= 0.005)
-    assert any("refined re-peel check failed" in line for line in lines) != check["passed"]
+    # --quick (5 L0 elements): a note that says what it means, not a failure
+    noted = [line for line in lines if "expected with --quick" in line]
+    assert bool(noted) != check["passed"]
+    assert not any("check failed" in line for line in lines)
+    if not check["passed"]:
+        assert "not converged (expected with --quick)" in (tmp_path / "ok" /
+                                                            "report.md").read_text()
     monkeypatch.setattr(finish, "REFINED_CHECK_LIMIT", 1e-300)  # any difference fails
+    # the same small run without --quick: the warning, and what it means for the result
+    full = load_config(write_yaml(
+        tmp_path / "f.yaml", "kind: optimize\ngenerations: 1\nproblem: {n_el_opt: 10, n_el_h: "
+        "40}\nalgorithm: {name: paper_ga, options: {n_total: 14, n_child: 4, n_new: 4, "
+        "n_mut: 2}}\n"))
     lines = []
-    s = run_study(cfg, tmp_path / "fail", progress=lines.append, quick=True)
+    s = run_study(full, tmp_path / "fail", progress=lines.append)
     assert s["refined_check"]["passed"] is False and s["refined_check"]["limit"] == 1e-300
     said = [line for line in lines if "refined re-peel check failed" in line]
     assert len(said) == 1 and "%" in said[0]
-    assert "limit: FAILED" in (tmp_path / "fail" / "report.md").read_text()
+    assert "only good to about that much" in said[0] and "problem.n_el_h=80" in said[0]
+    report = (tmp_path / "fail" / "report.md").read_text()
+    assert "limit: FAILED: " in report and "rerun with a finer mesh" in report
 
 
 # ---------------------------------------------------------------------------------------------

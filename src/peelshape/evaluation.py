@@ -209,6 +209,11 @@ class Runner:
         return False
 
 
+def _started(i):
+    """A no-op task (:meth:`ProcessRunner.start`)."""
+    return i
+
+
 def _refuse_pickle(self):
     raise TypeError(f"{type(self).__name__} cannot be pickled: attach it to the problem in the "
                     "process that runs the optimisation (problem.attach_runner)")
@@ -294,6 +299,12 @@ class ProcessRunner(Runner):
             max_workers=self.n_workers, mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker, initargs=(os.getpid(), bool(warm_sensitivities)))
 
+    def start(self):
+        """Start every worker now (each loads the kernels), so that a run's first timed batch
+        does not include it; returns the runner."""
+        self.map(_started, range(self.n_workers))
+        return self
+
     def map(self, fn, items):
         if self._pool is None:
             raise RuntimeError("the ProcessRunner is closed")
@@ -302,10 +313,22 @@ class ProcessRunner(Runner):
             futures = [self._pool.submit(fn, item) for item in items]
         try:
             return [f.result() for f in futures]
-        except BaseException:
+        except BaseException as exc:
             for f in futures:
                 f.cancel()
+            if isinstance(exc, KeyboardInterrupt):
+                self._stop_workers()
             raise
+
+    def _stop_workers(self):
+        """End the workers at once (Ctrl-C or SIGTERM in this process: they ignore both, and a
+        long peel would otherwise run to its end before the pool closes); the batch's results
+        are not wanted, the run's checkpoint is its last generation's."""
+        for p in list(getattr(self._pool, "_processes", {}).values()):
+            try:
+                p.terminate()
+            except (OSError, AttributeError):
+                pass
 
     def close(self):
         if self._pool is not None:

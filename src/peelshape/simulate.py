@@ -102,11 +102,12 @@ def max_elements(length, concurrent=1):
 
 
 def mesh_cost(n_elements):
-    """``"about X s and Y MB per peel"`` for a mesh of ``n_elements`` (the estimates above)."""
+    """``"at least X s and about Y MB per peel"`` for a mesh of ``n_elements`` (the estimates
+    above; X is the reference strip's time, designs that fold take longer)."""
     t = PEEL_SECONDS_PER_ELEMENT * n_elements
     m = PEEL_BYTES_PER_ELEMENT * n_elements
     size = f"{m / 1e9:.2g} GB" if m >= 1e9 else f"{m / 1e6:.3g} MB"
-    return f"about {t:.2g} s and {size} per peel on one core"
+    return f"at least {t:.2g} s and about {size} per peel on one core"
 
 
 class PeelWarning(UserWarning):
@@ -449,8 +450,7 @@ class PeelSetup:
                 f"<= {n_max} ({why})")
         if self.solver.n_elements > LARGE_MESH:
             warnings.warn(f"solver.n_elements = {self.solver.n_elements}: "
-                          f"{mesh_cost(self.solver.n_elements)}, more for designs that fold",
-                          PeelWarning, stacklevel=3)
+                          f"{mesh_cost(self.solver.n_elements)}", PeelWarning, stacklevel=3)
         snaps = tuple(float(s) for s in self.snapshot_u)
         if any(not math.isfinite(s) or s < 0 for s in snaps):
             raise ValueError(f"snapshot_u must be finite lifts >= 0, got {self.snapshot_u!r}")

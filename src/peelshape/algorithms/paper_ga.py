@@ -189,6 +189,8 @@ class PaperGA(Algorithm):
         super().__init__(termination=termination, output=output, **kwargs)
         self.n_total, self.n_child = int(n_total), int(n_child)
         self.n_new, self.n_mut = int(n_new), int(n_mut)
+        #: Designs evaluated per generation after the initial population (progress ETAs).
+        self.evaluations_per_generation = self.n_child + self.n_new + self.n_mut
         self.n_keep = int(n_keep)
         self.mu_abs, self.mu_rel, self.mu = mu_abs, mu_rel, mu
         self.filter_half_width = filter_half_width

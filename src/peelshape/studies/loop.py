@@ -213,8 +213,13 @@ def _progress_line(spec, row, seg, n_total_gen):
         where = f"gen {g:>4} | {row['evaluations']}/{spec.max_evaluations} evals"
     else:
         left = n_total_gen - g
-        eta = left * dt / gens_done if gens_done > 0 else None
+        # the evaluations still to come at the rate so far: the initial population is larger
+        # than a generation (PaperGA: 100 against 60), so generations alone overestimated
+        per_gen = seg.get("per_generation") or (row["evaluations"] - seg.get("last", 0))
+        eta = (left * per_gen / rate if rate and rate > 0 and per_gen > 0 else
+               left * dt / gens_done if gens_done > 0 else None)
         where = f"gen {g:>4}/{n_total_gen} | {row['evaluations']} evals"
+    seg["last"] = row["evaluations"]
     return (f"[{spec.label}] {where} | {what} | {rate:6.1f} evals/s | elapsed "
             f"{_hms(row['elapsed_s'])} | ETA {_hms(eta)}")
 
@@ -377,7 +382,10 @@ def _generations(spec, out, state, t_start, elapsed0, progress):
     # kernels are compiled or loaded), which a first run spends ~40 s on
     seg = {"t0": time.perf_counter(),
            "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
-           "gen0": state["rows"][-1]["generation"] if state["rows"] else -1}
+           "gen0": state["rows"][-1]["generation"] if state["rows"] else -1,
+           "per_generation": getattr(algorithm, "evaluations_per_generation", None)
+           or getattr(algorithm, "n_offsprings", None)}
+    seg["last"] = seg["evals0"]
     while algorithm.has_next():
         algorithm.next()
         if spec.multi:

@@ -122,6 +122,8 @@ def run_study(cfg, out_dir, *, workers=1, dask=None, resume=False, progress=prin
                       source=source, quick=quick,
                       allow_provenance_change=allow_provenance_change)
     try:
+        if callable(getattr(runner, "start", None)):
+            runner.start()  # the workers load the kernels before any rate is timed
         return kind.run(cfg, out, context)
     finally:
         if runner is not None:
