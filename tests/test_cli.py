@@ -409,3 +409,23 @@ def test_the_default_study_passes_its_refined_check(tmp_path):
     assert "FAILED" not in report and "lower is better" in report
     assert "![best_shape.png](best_shape.png)" in report
     assert "30 generations against the paper's 400" in report
+
+
+def test_the_first_eta_counts_the_evaluations_still_to_come():
+    """Generation 0 evaluates the initial population (PaperGA: 100), each later one fewer
+    (60): the ETA of the first line is the evaluations left at the rate so far."""
+    import time as _time
+
+    from peelshape.studies.loop import _progress_line
+
+    class Spec:
+        multi, max_evaluations, label = False, None, "t"
+
+    seg = {"t0": _time.perf_counter() - 10.0, "evals0": 0, "gen0": -1, "per_generation": 60,
+           "last": 0}
+    row = {"generation": 0, "evaluations": 100, "best_cost": 2.5, "elapsed_s": 10.0}
+    line = _progress_line(Spec(), row, seg, 30)
+    assert "ETA 0:03:00" in line, line       # 30 x 60 evaluations at 10 per second
+    from peelshape.algorithms import PaperGA
+
+    assert PaperGA().evaluations_per_generation == 60

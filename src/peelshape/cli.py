@@ -35,11 +35,6 @@ def _kernels_cached():
                                        "driver.*.nbi")))
 
 
-#: What the first run's compile of the peel kernels took on one unloaded core (s), as the
-#: first line says; measured with benchmarks/first_run.py (docs/studies.md, "First run").
-FIRST_COMPILE_S = 55
-
-
 def prepare_kernels(say=print, sensitivities=True):
     """Compile (first run) or load the numba kernels before any timing starts (with
     ``sensitivities``, also those of the design sensitivities, which only gradient methods
@@ -51,8 +46,9 @@ def prepare_kernels(say=print, sensitivities=True):
 
     first = not _kernels_cached()
     if first:
-        say(f"peelshape: compiling the numba peel kernels (first run only, about "
-            f"{FIRST_COMPILE_S} s on one core; cached for later runs) ...")
+        # 55 s on one idle core of an AMD EPYC, 74-84 s on a busy host (benchmarks/first_run.py)
+        say("peelshape: compiling the numba peel kernels (first run only, about a minute on "
+            "one core; cached for later runs) ...")
     dt = warm_kernels(sensitivities=sensitivities)
     if first:
         say(f"peelshape: kernels ready in {dt:.1f} s; rates and ETAs below leave this out")
