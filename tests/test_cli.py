@@ -161,7 +161,7 @@ def test_too_many_workers_are_refused_before_any_process(tmp_path):
     (["--c-p", "nan"], "c_p must be a finite number >= 0, got nan"),
     (["--c-c", "inf"], "c_c must be a finite number >= 0, got inf"),
     (["--contact-length", "-5"], "adhesion.contact_length"),
-    (["--n-el-h", "1000000"], "n_elements <= "),
+    (["--n-el-h", "1000000"], "n_el_h = 1000000: more than this machine can peel usefully"),
 ])
 def test_peel_refuses_bad_options_in_one_line_and_leaves_no_folder(args, expected, tmp_path):
     line = one_line_error(cli("peel", DESIGN, "--out", tmp_path / "o", *args))

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..problems.peel import WeightedPeelProblem, peel_setup, reference_energies, weighted_cost
-from ..simulate import simulate
+from ..simulate import max_elements, mesh_cost, simulate
 from .checkpoint import write_text_atomic
 from .tables import csv_rows
 
@@ -118,10 +118,17 @@ def plan_peel(path, *, n_el_h=None, contact_length=None, solver_options=None, c_
     base = run or {}
     opts = dict(base.get("solver_options", {}))
     opts.update(solver_options or {})
-    n_el_h = int(n_el_h if n_el_h is not None else base.get("n_el_h") or 4 * n_el_opt)
+    given = n_el_h is not None
+    n_el_h = int(n_el_h if given else base.get("n_el_h") or 4 * n_el_opt)
     if n_el_h % n_el_opt:
         raise ValueError(f"n_el_h must be a multiple of the design's {n_el_opt} elements (the FE "
                          f"mesh must contain the design nodes), got {n_el_h}")
+    n_max, why = max_elements(float(S[-1]))
+    if n_el_h > n_max:
+        what = "" if given else f" (the default, 4 per design element of {path.name})"
+        raise ValueError(f"n_el_h = {n_el_h}{what}: more than this machine can peel usefully "
+                         f"({mesh_cost(n_el_h)}); allowed: n_el_h <= {n_max} ({why}), a "
+                         f"multiple of {n_el_opt} (--n-el-h)")
     Lc = float(contact_length if contact_length is not None
                else base.get("contact_length") or 0.5 * L)
     c_p, c_c = WeightedPeelProblem.check_weights(c_p if c_p is not None else base.get("c_p", 1.0),
