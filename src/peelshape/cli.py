@@ -210,7 +210,8 @@ def _run_summary_line(cfg, result, out, seconds, n_plots):
                 f"{result['n_evaluations']} evaluations")
         check = result.get("refined_check")
         if check and not check.get("passed"):
-            what += "; refined check FAILED (see report.md)"
+            what += ("; refined check: not converged, expected with --quick" if
+                     result.get("quick") else "; refined check FAILED (see report.md)")
     elif kind == "check" and result:
         what = f"{100 * result['solved_share']:.0f} % of seeds solved"
     elif kind == "pareto" and result and result.get("fronts"):
