@@ -15,7 +15,8 @@ distinct argument type, and a constant argument (``True``, ``0``, ``k = 3``) is 
 literal, so a kernel called with ``True`` here and a flag there was compiled twice, with all
 it calls (the first run compiled ``assemble`` twice, ``_p_derivative`` seven times). The
 dispatchers of :func:`kernel` type such arguments by their plain type (:class:`_Dispatcher`),
-which roughly halved the first run's compile (docs/studies.md, "First run").
+which cut the first run's compile by about a third (82 to 55 s on one core; the README's
+performance table, benchmarks/first_run.py).
 
 Compiler settings, the same for every kernel: no floating-point licences (``fastmath``: with
 fused multiply-adds the rounding depended on how a process specialised a function, and

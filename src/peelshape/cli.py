@@ -234,7 +234,7 @@ def _validate(args):
     from .studies.checkpoint import CHECKPOINT_NAME
     from .studies.common import RunError, check_config, check_out_folder, is_finished
     from .studies.config import dump_config
-    from .studies.runner import _meshes, check_run_resources
+    from .studies.runner import study_meshes, check_run_resources
 
     cfg = _load(args)
     out = Path(_out_folder(args.out, _default_out(cfg, args)))
@@ -252,7 +252,7 @@ def _validate(args):
             state = "an unfinished run, resumed"
         elif is_finished(out) or is_finished(out, "study.json"):
             state = "a finished run (not recomputed)"
-    meshes = ", ".join(f"n_el_h {n} ({mesh_cost(n)})" for _, n in _meshes(cfg)[:1])
+    meshes = ", ".join(f"n_el_h {n} ({mesh_cost(n)})" for _, n in study_meshes(cfg)[:1])
     line = (f"peelshape: {args.file}: valid {cfg['kind']} study {cfg['name']!r}"
             + (f", {cfg['generations']} generations" if "generations" in cfg else "")
             + (f", {meshes}" if meshes else "") + f"; --out {out}: {state}")

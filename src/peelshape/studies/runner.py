@@ -23,7 +23,7 @@ from .population import HV_REFERENCE, hypervolume, update_archive
 
 __all__ = ["RunError", "UNITS", "SUMMARY_KEYS", "PARAMETER_KEYS", "LOG_COLUMNS",
            "LOG_COLUMNS_MO", "HV_REFERENCE", "REFINED_CHECK_LIMIT", "run_study",
-           "uses_gradients", "check_run_resources",
+           "uses_gradients", "study_meshes", "check_run_resources",
            "machine_description", "read_summary", "is_finished", "hypervolume",
            "update_archive", "place_against_fronts", "best_within_budget"]
 
@@ -37,7 +37,7 @@ def uses_gradients(cfg):
     return any(n in METHODS or n == "hybrid" for n in names)
 
 
-def _meshes(cfg):
+def study_meshes(cfg):
     """``(length, n_el_h)`` of every problem a resolved study peels."""
     from .config import member_configs, n_el_h_of
 
@@ -60,7 +60,7 @@ def check_run_resources(cfg, workers=1, dask=None):
     except ValueError as exc:
         raise RunError(str(exc)) from None
     concurrent = workers if local else 1
-    for length, n in _meshes(cfg):
+    for length, n in study_meshes(cfg):
         n_max, why = max_elements(length, concurrent)
         if n > n_max:
             raise RunError(f"problem.n_el_h = {n} with {workers} worker(s): more than this "
