@@ -11,6 +11,7 @@ from peelshape.geometry import DesignSpace
 from peelshape.problems.peel import (FAILED_COST, GRAD_EXACT, GRAD_NONE, STATUS_DETACHED,
                                      STATUS_SKIPPED, ThreeObjectivePeelProblem,
                                      WeightedPeelProblem)
+from peelshape.simulate import PeelWarning
 
 SPACE = DesignSpace(n_el_opt=10)
 N = SPACE.n_nodes
@@ -93,7 +94,8 @@ def test_the_pair_form_has_the_same_feasible_set_and_CV():
 def test_designs_that_do_not_detach_get_a_finite_zero_gradient_and_the_failed_flag(weighted):
     skipped = X0 * 1.2                               # over the volume: not peeled
     bad = np.full_like(X0, np.nan)
-    out = values(weighted, np.stack([X0, skipped, bad]), ["F", "dF", "G", "dG"])
+    with pytest.warns(PeelWarning, match="1 of 3 designs in X hold NaN"):
+        out = values(weighted, np.stack([X0, skipped, bad]), ["F", "dF", "G", "dG"])
     assert np.all(np.isfinite(out["dF"])) and np.all(np.isfinite(out["dG"]))
     assert list(out["grad_status"]) == [GRAD_EXACT, GRAD_NONE, GRAD_NONE]
     assert out["status"][1] == STATUS_SKIPPED and out["F"][1, 0] == FAILED_COST

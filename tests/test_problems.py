@@ -21,7 +21,7 @@ from peelshape.problems.peel import (
     reference_energies,
     weighted_cost,
 )
-from peelshape.simulate import Adhesion, PeelSetup, Solver, Strip, simulate
+from peelshape.simulate import Adhesion, PeelSetup, PeelWarning, Solver, Strip, simulate
 from peelshape.studies.benchmark import cost as benchmark_cost
 
 #: Coarse settings: 10 design elements, 40 FE elements, the coarsest accuracy.
@@ -136,7 +136,8 @@ def test_out_of_box_and_nonfinite_designs_are_infeasible(problem):
         low[SPACE.n_nodes :] = 1.0  # only the box is broken, which no G column shows
         nan = designs(1)[0].copy()
         nan[3] = np.nan
-        out = evaluate(problem, np.stack([low, nan]))
+        with pytest.warns(PeelWarning, match="1 of 2 designs in X hold NaN"):
+            out = evaluate(problem, np.stack([low, nan]))
     finally:
         problem.attach_runner(None)
     assert runner.jobs == []
