@@ -11,6 +11,7 @@ from peelshape.geometry import DesignSpace
 from peelshape.problems.peel import (FAILED_COST, GRAD_APPROX, GRAD_EXACT, GRAD_FAILED,
                                      GRAD_NONE, STATUS_DETACHED, STATUS_SKIPPED,
                                      ThreeObjectivePeelProblem, WeightedPeelProblem)
+from peelshape.simulate import PeelWarning
 
 SPACE = DesignSpace(n_el_opt=10)
 N = SPACE.n_nodes
@@ -96,13 +97,15 @@ def test_designs_without_a_gradient_get_nan_by_default_and_zero_when_flagged(wei
     skipped = X0 * 1.2                               # over the volume: not peeled
     bad = np.full_like(X0, np.nan)
     X = np.stack([X0, skipped, bad])
-    out = values(weighted, X, ["F", "dF", "G", "dG"])
+    with pytest.warns(PeelWarning, match="1 of 3 designs in X hold NaN"):
+        out = values(weighted, X, ["F", "dF", "G", "dG"])
     assert np.all(np.isfinite(out["dF"][0])) and np.all(np.isnan(out["dF"][1:]))
     assert np.all(np.isnan(out["d_Pi_ext"][1:])) and np.all(np.isfinite(out["dG"]))
     assert list(out["grad_status"]) == [GRAD_EXACT, GRAD_NONE, GRAD_NONE]
     assert out["status"][1] == STATUS_SKIPPED and out["F"][1, 0] == FAILED_COST
     assert np.all(np.maximum(out["G"][1:], 0).sum(axis=1) > 0)
-    flagged = values(weighted, X, ["F", "dF"], failed_gradients="zero")
+    with pytest.warns(PeelWarning, match="hold NaN"):
+        flagged = values(weighted, X, ["F", "dF"], failed_gradients="zero")
     assert np.all(flagged["dF"][1:] == 0.0)
     np.testing.assert_allclose(flagged["dF"][0], out["dF"][0], rtol=1e-12, atol=1e-15)
     with pytest.raises(ValueError, match="failed_gradients must be one of"):

@@ -90,7 +90,8 @@ from peelshape.evaluation import SerialRunner, limit_threads
 from peelshape.geometry import DesignSpace
 from peelshape.operators.kernels import repair_designs
 from peelshape.simulate import (COLUMNS, Adhesion, PeelSetup, PeelWarning, Solver, Strip,
-                                check_humps, check_sensitivity_setup, simulate)
+                                check_humps, check_sensitivity_setup, max_elements, mesh_cost,
+                                simulate)
 
 __all__ = [
     "FAILED_COST",
@@ -486,6 +487,11 @@ class PeelProblem(Problem):
             raise ValueError(f"n_el_h must be a positive integer multiple of n_el_opt = "
                              f"{space.n_el_opt} (the FE mesh must contain the design nodes), "
                              f"got {n_el_h!r}")
+        n_max, why = max_elements(L)
+        if 2 * n_el_h > n_max:  # a study's refined re-peel check peels at 2 n_el_h
+            raise ValueError(f"n_el_h must be at most {n_max // 2} (a study's refined check "
+                             f"peels at 2 n_el_h, and a peel at most {n_max} elements: {why}; "
+                             f"this mesh: {mesh_cost(n_el_h)}), got {n_el_h!r}")
         return space, contact_length, n_el_h
 
     def __init__(self, space=None, *, n_obj, contact_length=None, n_el_h=None,
@@ -612,6 +618,29 @@ class PeelProblem(Problem):
                              f"{self.solver_options})") from None
 
     # ---- evaluation -----------------------------------------------------------------------
+
+    def evaluate(self, X, *args, **kwargs):
+        """pymoo's ``Problem.evaluate``; ``X`` checked first: shape ``(n_var,)`` or
+        ``(m, n_var)`` of numbers (ValueError naming the shape otherwise), and a warning
+        (:class:`~peelshape.simulate.PeelWarning`) for designs with NaN or inf, which are not
+        peeled and get :data:`FAILED_COST`."""
+        try:
+            arr = np.asarray(X, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"X must be numbers, shape ({self.n_var},) or (m, {self.n_var}) "
+                             f"(nodal H then W of each design), got {type(X).__name__}") from None
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.n_var:
+            raise ValueError(f"X must have shape ({self.n_var},) or (m, {self.n_var}): "
+                             f"{self.n_var} values per design (nodal H_1..H_n, W_1..W_n"
+                             f"{', E_1..E_n' if self.design_space.graded else ''}), got shape "
+                             f"{arr.shape}")
+        bad = ~np.all(np.isfinite(arr.reshape(-1, self.n_var)), axis=1)
+        if np.any(bad):
+            warnings.warn(f"{int(bad.sum())} of {bad.size} designs in X hold NaN or inf "
+                          f"(first: design {int(np.flatnonzero(bad)[0])}): not peeled, their "
+                          f"F is FAILED_COST = {FAILED_COST:g} and G marks them infeasible",
+                          PeelWarning, stacklevel=2)
+        return super().evaluate(X, *args, **kwargs)
 
     def _evaluate(self, X, out, *args, peel_infeasible=False, humps=0, accuracy=None,
                   failed_gradients="nan", **kwargs):
