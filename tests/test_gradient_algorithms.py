@@ -264,3 +264,110 @@ def test_the_bound_formulation_leaves_the_kink_plain_slsqp_stalls_on():
     rep = minimize(prob, alg, seed=0).algorithm.kkt_report()[0]
     assert rep["initial_cost"] == pytest.approx(1.80756, abs=1e-5)
     assert rep["best_cost"] < 1.8060
+
+
+# ---- recovery and threads (issue: a failed first gradient ended a start; a thread error hung
+# the run) ------------------------------------------------------------------------------------
+
+
+def _fail_first_sensitivities(monkeypatch, n_fail=1):
+    """The first ``n_fail`` sensitivity computations fail (a fold not located), later ones
+    are the real ones: the start's own point has no gradient."""
+    import peelshape.solve.sensitivity as sens
+
+    real, calls = sens.path_sensitivities, {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] <= n_fail:
+            raise RuntimeError("the fold was not located (forced)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sens, "path_sensitivities", flaky)
+    return calls
+
+
+@pytest.mark.parametrize("method", ["sqp", "slsqp", "mma"])
+def test_a_start_whose_first_gradient_fails_is_perturbed_and_goes_on(method, problem,
+                                                                      monkeypatch):
+    _fail_first_sensitivities(monkeypatch)
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE),
+            "max_evaluations": 12}
+    alg = minimize(problem, make_algorithm(method, problem, opts), seed=0).algorithm
+    rep = alg.kkt_report()[0]
+    assert rep["perturbed_starts"] == 1 and rep["no_gradient_evaluations"] >= 1
+    assert rep["evaluations"] > 3 and rep["best_cost"] is not None
+    assert rep["best_cost"] < rep["initial_cost"] - 0.01           # it went on and improved
+    assert not str(rep["outcome"]).startswith("skipped")
+
+
+def test_a_start_without_any_gradient_is_skipped_with_the_reason(problem, monkeypatch):
+    _fail_first_sensitivities(monkeypatch, n_fail=10**6)
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE),
+            "max_evaluations": 12, "perturbations": 2}
+    alg = minimize(problem, make_algorithm("sqp", problem, opts), seed=0).algorithm
+    rep = alg.kkt_report()[0]
+    assert rep["evaluations"] == 3 and rep["perturbed_starts"] == 2
+    assert rep["outcome"].startswith("skipped: no gradient at the start and at 2 perturbations")
+    assert "sensitivities could not be formed" in rep["outcome"]
+    assert "the fold was not located (forced)" in problem.gradient_messages[-1]
+
+
+def _nlopt_threads():
+    import threading
+
+    return [t for t in threading.enumerate() if t.name.startswith("peelshape-nlopt")]
+
+
+def test_an_error_in_nlopt_s_set_up_ends_the_run_within_seconds_and_leaves_no_thread(
+        problem, monkeypatch):
+    """An exception in the thread before optimize (here in add_inequality_mconstraint) used
+    to kill the thread without its message: the main thread waited forever."""
+    import time
+
+    import nlopt
+
+    import peelshape.algorithms.nlopt_bridge as bridge
+
+    class BrokenOpt:
+        def __init__(self, *args):
+            self._opt = nlopt.opt(*args)
+
+        def __getattr__(self, name):
+            return getattr(self._opt, name)
+
+        def add_inequality_mconstraint(self, *args):
+            raise ValueError("nlopt refused the constraints (forced)")
+
+    class FakeNlopt:
+        def __getattr__(self, name):
+            return BrokenOpt if name == "opt" else getattr(nlopt, name)
+
+    monkeypatch.setattr(bridge, "_nlopt", lambda: FakeNlopt())
+    opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE),
+            "max_evaluations": 5}
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="nlopt refused the constraints"):
+        minimize(problem, make_algorithm("slsqp", problem, opts), seed=0)
+    assert time.monotonic() - t0 < 15.0
+    assert not _nlopt_threads()
+
+
+def test_an_interrupt_during_a_generation_leaves_no_nlopt_thread(problem, monkeypatch):
+    """Ctrl-C (KeyboardInterrupt) while the starts' points are peeled: the nlopt threads
+    waiting for their answers are stopped and joined."""
+    from peelshape.problems.peel import PeelProblem
+
+    real, calls = PeelProblem._evaluate, {"n": 0}
+
+    def interrupted(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(PeelProblem, "_evaluate", interrupted)
+    opts = {"n_starts": 2, "max_evaluations": 20}
+    with pytest.raises(KeyboardInterrupt):
+        minimize(problem, make_algorithm("slsqp", problem, opts), seed=0)
+    assert not _nlopt_threads()

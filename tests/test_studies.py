@@ -91,18 +91,29 @@ def test_study_file_runs_quick(path, quick_dir):
         assert (out / "family_shapes.png").exists() and (out / "family_peel_force.png").exists()
     elif kind == "pareto":
         study = json.loads((out / "study.json").read_text())
-        assert set(study["fronts"]) == {"nsga2", "nsga3"}
+        cfg = yaml.safe_load(path.read_text())
+        ours = {a["name"] for a in cfg["algorithms"]}
+        # this study's runs, and the fronts of the studies it compares with (their labels
+        # name their study folder)
+        assert ours <= set(study["fronts"])
+        assert all(label in ours or "(" in label for label in study["fronts"])
+        assert set(study["indicators"]["fronts"]) >= {f"{a}: front" for a in ours}
         for label, f in study["fronts"].items():
+            if label not in ours:
+                continue
             check_run_folder(out / label, multi=True)
             assert f["n_nondominated"] >= 1 and f["hypervolume"] > 0
             # hypervolume against evaluations, ending at the final front's values
             hist = f["hv_history"]
             assert len(hist) >= 2 and hist[-1][0] == f["n_evaluations"]
-            assert [e for e, _, _ in hist] == sorted(e for e, _, _ in hist)
+            assert [e for e, *_ in hist] == sorted(e for e, *_ in hist)
+            # peel-equivalents: the evaluations at the run's measured cost of one
+            ratio = f["peel_equivalents"] / f["n_evaluations"]
+            assert all(p == pytest.approx(e * ratio, abs=0.06) for e, _, _, p in hist)
             assert hist[-1][1] == pytest.approx(f["hypervolume"], rel=1e-12)
             assert hist[-1][2] == f["n_nondominated"]
         assert (out / "pareto_front.png").exists() and (out / "hypervolume.png").exists()
-        assert "## Hypervolume against evaluations" in (out / "report.md").read_text()
+        assert "## Hypervolume against peel-equivalents" in (out / "report.md").read_text()
     elif kind == "comparison":
         study = json.loads((out / "study.json").read_text())
         assert [a["name"] for a in study["algorithms"]] == ["paper_ga", "ga", "de", "pso",

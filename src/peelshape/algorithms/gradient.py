@@ -301,6 +301,13 @@ class GradientDescent(LocalStarts):
         self.stationary_tol = check_number("stationary_tol", stationary_tol, low=0.0)
         super().__init__(output=output, **kwargs)
 
+    @property
+    def evaluation_budget(self):
+        """The run's evaluations at most: the budget of every start (the progress lines'
+        ETA; a start that converges ends earlier)."""
+        k = self.n_starts if self.starts is None else len(self.starts)
+        return self.max_evaluations * k
+
     def __repr__(self):
         k = self.n_starts if self.starts is None else len(self.starts)
         return f"GradientDescent(method={self.method!r}, starts={k}, " \

@@ -13,9 +13,17 @@ Pareto optimal, and with ``a`` on a hyperplane and ``r`` fixed every Pareto poin
 solution of some sub-problem, non-convex parts of the front included (Pascoletti and Serafini
 1984; Eichfelder 2008): a weighted sum reaches only the points where the front is convex, and
 the weighted costs Psi of the paper are such sums of monotone transforms of the objectives.
-Here ``a`` runs over the Das-Dennis points of the unit simplex (those NSGA-III uses,
-``n_partitions``) and ``r = (1, ..., 1)``: the sub-problems move along the diagonal from a
-grid on the plane ``sum f_hat = 1``.
+Here ``r = (1, ..., 1)`` and ``a`` runs over a grid on the plane ``sum f_hat = 1``: the
+sub-problems move along the diagonal from it. The grid (``directions``): ``simplex``, the
+Das-Dennis points of the unit simplex (those NSGA-III uses, ``n_partitions``), or ``cover``
+(the default), the same spacing over the whole projection of the normalised box
+[0, 1]^m along r (for three objectives a hexagon around the simplex): the line from a simplex
+point along the diagonal misses the Pareto points whose normalised objectives differ by more
+than the simplex allows, e.g. the small strips' corner of the three energies (little Pi_int^max
+with far from the largest Pi_ext and Pi_c: (0.88, 0.05, 0.82) normalised), which is then left
+to the neighbours' interpolation. ``cover`` takes the Das-Dennis points of the simplex enlarged
+(m - 1) times about its centroid with (m - 1) n_partitions partitions and keeps those whose
+line meets the box.
 
 **Normalisation.** The ideal and nadir points come from the payoff table of the single
 objectives' extremes: first each objective is minimised alone (the same sub-problem with
@@ -141,7 +149,11 @@ class ParetoSQP(Algorithm):
     starts : array_like (k, n_var) or None
         Designs the extremes start from (extreme i from start i mod k); None: one A.1 design.
     n_partitions : int
-        Das-Dennis partitions of the directions (12: 91 directions for three objectives).
+        Das-Dennis partitions of the directions: their spacing is 1 / n_partitions in the
+        normalised objectives (12: 91 directions of the simplex, 157 covering the box, for
+        three objectives).
+    directions : {"cover", "simplex"}
+        The reference points (module docstring).
     chains : int
         Sub-problems solved side by side (the workers' count is a good choice).
     max_evaluations : int
@@ -164,7 +176,8 @@ class ParetoSQP(Algorithm):
 
     problem_repairs = False
 
-    def __init__(self, starts=None, n_partitions=12, chains=2, max_evaluations=6000,
+    def __init__(self, starts=None, n_partitions=12, directions="cover", chains=2,
+                 max_evaluations=6000,
                  sub_evaluations=40, extreme_evaluations=120, bound_humps=10,
                  accuracy_levels=0, xtol_rel=1e-6, ftol_rel=1e-9, constraint_margin=1e-6,
                  perturbations=3, certificate_radius=CERTIFICATE_RADIUS,
@@ -172,6 +185,9 @@ class ParetoSQP(Algorithm):
         self.starts = None if starts is None else np.atleast_2d(np.asarray(starts, float))
         self.start_labels = tuple(getattr(starts, "labels", ()))
         self.n_partitions = check_number("n_partitions", n_partitions, low=1, integer=True)
+        if directions not in ("cover", "simplex"):
+            raise ValueError(f"directions must be 'cover' or 'simplex', got {directions!r}")
+        self.direction_grid = directions
         self.chains = check_number("chains", chains, low=1, integer=True)
         self.max_evaluations = check_number("max_evaluations", max_evaluations, low=1,
                                             integer=True)
@@ -208,6 +224,11 @@ class ParetoSQP(Algorithm):
         return (f"ParetoSQP(n_partitions={self.n_partitions}, chains={self.chains}, "
                 f"max_evaluations={self.max_evaluations})")
 
+    @property
+    def evaluation_budget(self):
+        """The run's evaluations at most (the progress lines' ETA)."""
+        return self.max_evaluations
+
     # ---- set-up -----------------------------------------------------------------------------
 
     def _setup(self, problem, **kwargs):
@@ -235,9 +256,19 @@ class ParetoSQP(Algorithm):
         if self.nadir_cap is not None and len(self.nadir_cap) != problem.n_obj:
             raise ValueError(f"nadir_cap needs {problem.n_obj} values (one per objective), got "
                              f"{len(self.nadir_cap)}")
-        W = get_reference_directions("das-dennis", problem.n_obj,
-                                     n_partitions=self.n_partitions)
-        self.directions = np.asarray(W, dtype=float)
+        m = problem.n_obj
+        if self.direction_grid == "simplex" or m == 2:
+            W = get_reference_directions("das-dennis", m, n_partitions=self.n_partitions)
+            self.directions = np.asarray(W, dtype=float)
+        else:
+            # the simplex enlarged (m - 1) times about its centroid: its vertices at
+            # 1 + (m - 2) and -(m - 2)/m; the points whose diagonal line meets the box
+            W = get_reference_directions("das-dennis", m,
+                                         n_partitions=(m - 1) * self.n_partitions)
+            shift = (m - 2) / m
+            A = (m - 1) * np.asarray(W, dtype=float) - shift
+            keep = A.max(axis=1) - A.min(axis=1) <= 1.0 + 1e-12
+            self.directions = A[keep]
         probe = self._nlp(problem, np.zeros(problem.n_obj), np.eye(problem.n_obj)[0],
                           np.zeros(problem.n_obj), np.ones(problem.n_obj))
         self.evaluator = _GradientEvaluator(probe.evaluate_kwargs,
@@ -295,6 +326,7 @@ class ParetoSQP(Algorithm):
         self.active = []                  # {"start", "nlp", "kind", "direction", "chain", ...}
         self.queue = []                   # per chain: direction indices left
         self.known = []                   # (F, x, row) of solved points (extremes and front)
+        self._seen = []                   # F of the feasible designs the extremes evaluated
         self.failed = []
         X = self._start_designs()
         m = self.problem.n_obj
@@ -346,6 +378,8 @@ class ParetoSQP(Algorithm):
                 row = {key: infills[j].get(key) for key in self._values}
                 row["CV"] = CV[j]
                 before = run["start"].best
+                if self.phase == "extremes" and CV[j] <= 0 and row.get("status") == 0:
+                    self._seen.append(np.asarray(infills[j].F, float))
                 run["start"].tell(run["nlp"].point(self._asked[j], row))
                 if run["start"].best is not before:
                     run["best_ind"] = _trimmed(infills[j])
@@ -395,7 +429,8 @@ class ParetoSQP(Algorithm):
         p = start.best_point
         if p is None or run["best_ind"] is None:
             entry["failed"] = True
-            if run["kind"] == "front" and run["tries"] < 2:
+            if run["kind"] == "front" and run["tries"] < 2 and self.known \
+                    and self._budget_left() > 1:
                 self._retry(run)                       # once more, from another design
                 return
             self.failed.append(entry)
@@ -412,7 +447,10 @@ class ParetoSQP(Algorithm):
                       "individual": run["best_ind"]})
         F = np.asarray(run["best_ind"].F, float)
         x = nlp.to_x(start.best[1])
-        self.known.append((F, x, run["row"]))
+        # the extremes keep their outputs (a chain's first sub-problem starts there without an
+        # evaluation); a solution's outputs only while its chain needs them (the checkpoint
+        # does not grow by every solution's gradients)
+        self.known.append((F, x, run["row"] if run["kind"] == "extreme" else None))
         if run["kind"] == "front":
             self._chain_last[run["chain"]] = (x, start.B.copy(), run["row"])
         self.solutions.append(entry)
@@ -434,8 +472,13 @@ class ParetoSQP(Algorithm):
         m = self.problem.n_obj
         P = np.array([F for F, _, _ in self.known]) if self.known else np.zeros((0, m))
         if len(P) < m:
-            raise RuntimeError(f"the extremes gave {len(P)} of {m} points (a start without a "
-                               "feasible design): no normalisation for the front")
+            # an extreme without a solution (its start without a gradient, or out of budget):
+            # the feasible designs the extremes evaluated complete the payoff table
+            P = np.vstack([P, *self._seen]) if self._seen else P
+        if len(P) < 2:
+            raise RuntimeError("the extremes found no feasible design with a gradient and "
+                               "evaluated fewer than two feasible designs: no normalisation "
+                               "for the front (other starts, or more extreme_evaluations)")
         ideal, nadir = P.min(axis=0), P.max(axis=0)
         if self.nadir_cap is not None:
             nadir = np.minimum(nadir, self.nadir_cap)

@@ -232,7 +232,8 @@ def _pareto_options(o):
 
 def _pareto_sqp(problem, o):
     return ParetoSQP(starts=_genomes(o["starts"]), n_partitions=o["n_partitions"],
-                     extreme_evaluations=o["extreme_evaluations"], **_pareto_options(o))
+                     directions=o["directions"], extreme_evaluations=o["extreme_evaluations"],
+                     **_pareto_options(o))
 
 
 def _pareto_hybrid(problem, o):
@@ -303,6 +304,7 @@ ALGORITHMS = {
                                        "explore_options": {}, "method": "mma", "n_polish": 3,
                                        **_GRADIENT}, "single"),
     "pareto_sqp": AlgorithmEntry(_pareto_sqp, {"starts": None, "n_partitions": 12,
+                                               "directions": "cover",
                                                "extreme_evaluations": 120, **_PARETO},
                                  "multi"),
     "pareto_hybrid": AlgorithmEntry(_pareto_hybrid, {"explore": "nsga2",

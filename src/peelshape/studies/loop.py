@@ -225,10 +225,11 @@ def _progress_line(spec, row, seg, n_total_gen):
     evals = row["evaluations"] - seg["evals0"]
     rate = evals / dt if dt > 0 else float("nan")
     gens_done = g - seg["gen0"]
-    if spec.max_evaluations is not None:
-        left = max(spec.max_evaluations - row["evaluations"], 0)
+    budget = spec.max_evaluations if spec.max_evaluations is not None else seg.get("budget")
+    if budget is not None:
+        left = max(budget - row["evaluations"], 0)
         eta = left / rate if rate and rate > 0 else None
-        where = f"gen {g:>4} | {row['evaluations']}/{spec.max_evaluations} evals"
+        where = f"gen {g:>4} | {row['evaluations']}/{budget} evals"
     else:
         left = n_total_gen - g
         # the evaluations still to come at the rate so far: the initial population is larger
@@ -407,7 +408,9 @@ def _generations(spec, out, state, t_start, elapsed0, progress):
            "evals0": state["rows"][-1]["evaluations"] if state["rows"] else 0,
            "gen0": state["rows"][-1]["generation"] if state["rows"] else -1,
            "per_generation": getattr(algorithm, "evaluations_per_generation", None)
-           or getattr(algorithm, "n_offsprings", None)}
+           or getattr(algorithm, "n_offsprings", None),
+           # a method that ends on its own evaluation budget (the gradient methods)
+           "budget": getattr(algorithm, "evaluation_budget", None)}
     seg["last"] = seg["evals0"]
     while algorithm.has_next():
         algorithm.next()
