@@ -325,7 +325,7 @@ class ParetoSQP(Algorithm):
         self._started = []
         self.active = []                  # {"start", "nlp", "kind", "direction", "chain", ...}
         self.queue = []                   # per chain: direction indices left
-        self.known = []                   # (F, x, row) of solved points (extremes and front)
+        self.known = []                   # (F, x, row, individual) of solved points
         self._seen = []                   # F of the feasible designs the extremes evaluated
         self.failed = []
         X = self._start_designs()
@@ -450,9 +450,10 @@ class ParetoSQP(Algorithm):
         # the extremes keep their outputs (a chain's first sub-problem starts there without an
         # evaluation); a solution's outputs only while its chain needs them (the checkpoint
         # does not grow by every solution's gradients)
-        self.known.append((F, x, run["row"] if run["kind"] == "extreme" else None))
+        self.known.append((F, x, run["row"] if run["kind"] == "extreme" else None,
+                           run["best_ind"] if run["kind"] == "extreme" else None))
         if run["kind"] == "front":
-            self._chain_last[run["chain"]] = (x, start.B.copy(), run["row"])
+            self._chain_last[run["chain"]] = (x, start.B.copy(), run["row"], run["best_ind"])
         self.solutions.append(entry)
 
     def _retry(self, run):
@@ -460,17 +461,18 @@ class ParetoSQP(Algorithm):
         its direction (the extremes' or another solution's)."""
         d = run["direction"]
         nlp = self._front_nlp(d)
-        F, x, row = self._best_known(nlp)
+        F, x, row, ind = self._best_known(nlp)
         start = self._new_start(nlp, x, min(self.sub_evaluations, self._budget_left()),
                                 f"direction {d} (retry)", initial_row=row)
         self.active.append({"start": start, "nlp": nlp, "kind": "front", "direction": d,
-                            "chain": run["chain"], "row": None, "best_ind": None,
+                            "chain": run["chain"], "row": row,
+                            "best_ind": ind if row is not None else None,
                             "tries": run["tries"] + 1})
 
     def _begin_front(self):
         """The normalisation from the extremes' payoff table, then the chains."""
         m = self.problem.n_obj
-        P = np.array([F for F, _, _ in self.known]) if self.known else np.zeros((0, m))
+        P = np.array([k[0] for k in self.known]) if self.known else np.zeros((0, m))
         if len(P) < m:
             # an extreme without a solution (its start without a gradient, or out of budget):
             # the feasible designs the extremes evaluated complete the payoff table
@@ -515,15 +517,18 @@ class ParetoSQP(Algorithm):
         last = self._chain_last[c]
         B0 = None if last is None else last[1]
         if self.jobs[d]["x"] is not None:           # a design of its own (the refinement)
-            x, row = self.jobs[d]["x"], None
+            x, row, ind = self.jobs[d]["x"], None, None
         elif last is None:
-            _, x, row = self._best_known(nlp)
+            _, x, row, ind = self._best_known(nlp)
         else:
-            x, _, row = last
+            x, _, row, ind = last
         start = self._new_start(nlp, x, min(self.sub_evaluations, self._budget_left()),
                                 f"direction {d}", B0=B0, initial_row=row)
+        # a start whose outputs are known: its design is the solution until a step improves
+        # on it (a neighbour's solution can solve this sub-problem too)
         self.active.append({"start": start, "nlp": nlp, "kind": "front", "direction": d,
-                            "chain": c, "row": None, "best_ind": None, "tries": 1})
+                            "chain": c, "row": row, "best_ind": ind if row is not None
+                            else None, "tries": 1})
 
     # ---- the report -----------------------------------------------------------------------
 
