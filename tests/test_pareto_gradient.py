@@ -92,6 +92,10 @@ def test_options_and_problems_it_refuses():
     three = ThreeObjectivePeelProblem(SPACE, n_el_h=40)
     with pytest.raises(ValueError, match="nadir_cap needs 3 values"):
         ParetoSQP(nadir_cap=[0.0, 3.0]).setup(three)
+    with pytest.raises(ValueError, match="max_evaluations = 5 cannot work: the 3 extremes"):
+        ParetoSQP(max_evaluations=5).setup(three)
+    with pytest.raises(ValueError, match="explore must be nsga2 or nsga3, got 'paper_ga'"):
+        make_algorithm("pareto_hybrid", three, {"explore": "paper_ga"})
 
 
 def test_a_coarse_front_every_sub_problem_in_the_report():

@@ -268,6 +268,10 @@ RESUME_CONFIGS = {
     "pareto_sqp": ("pareto", "kind: pareto\nalgorithms: [{name: pareto_sqp, options: "
                              "{chains: 2}}]\ngenerations: 40\nweighted_results: nowhere\n"
                              "quick: {generations: 12}\n"),
+    # NSGA-II, then its archive refined: killed in either stage
+    "pareto_hybrid": ("pareto", "kind: pareto\nalgorithms: [{name: pareto_hybrid, options: "
+                                "{chains: 2}}]\ngenerations: 40\nweighted_results: nowhere\n"
+                                "quick: {generations: 10}\n"),
     # peelshape's SQP: its state (B, the line search, the accuracy level) pickles
     "sqp_bound": ("optimize", "kind: optimize\nalgorithm: {name: sqp, options: "
                               "{n_starts: 2, bound_humps: 4}}\ngenerations: 4\n"

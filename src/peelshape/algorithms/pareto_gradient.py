@@ -253,6 +253,11 @@ class ParetoSQP(Algorithm):
         if self.starts is not None and self.starts.shape[1] != problem.n_var:
             raise ValueError(f"starts must have {problem.n_var} columns (the genome), got "
                              f"shape {self.starts.shape}")
+        need = 2 * problem.n_obj + 2
+        if self.max_evaluations < need:
+            raise ValueError(f"max_evaluations = {self.max_evaluations} cannot work: the "
+                             f"{problem.n_obj} extremes and one sub-problem need at least "
+                             f"{need} (2 evaluations each)")
         if self.nadir_cap is not None and len(self.nadir_cap) != problem.n_obj:
             raise ValueError(f"nadir_cap needs {problem.n_obj} values (one per objective), got "
                              f"{len(self.nadir_cap)}")

@@ -4,7 +4,7 @@
 # source: studies/gradient_paper.yaml
 kind: family
 name: gradient_paper
-description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP (bound formulation of Pi_int^max)
+description: 'The 14 optimisation problems of the paper''s Sect. 4, SQP (bound formulation of Pi_int^max)
   from our GA''s optimum and from a uniform strip, 200 evaluations per start.
 
   '
@@ -32,7 +32,7 @@ problem:
     section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null,
     peel_angle: null, tangential: null, stiction_stiffness: null, stiction_point: null}
 algorithm:
-  name: slsqp
+  name: sqp
   options: {max_evaluations: 200, bound_humps: 10}
 members:
 - name: cp0.1_cc0.1

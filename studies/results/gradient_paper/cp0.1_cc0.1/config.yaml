@@ -2,7 +2,7 @@
 # Units (docs/model.md §1): lengths in L0 = 1 nm, areas L0^2, volumes L0^3, curvatures 1/L0,
 # energies in E*L0^3, forces in E*L0^2, with E = 2 GPa; costs and weights dimensionless.
 # source: studies/gradient_paper.yaml
-description: 'The 14 optimisation problems of the paper''s Sect. 4, SLSQP (bound formulation of Pi_int^max)
+description: 'The 14 optimisation problems of the paper''s Sect. 4, SQP (bound formulation of Pi_int^max)
   from our GA''s optimum and from a uniform strip, 200 evaluations per start.
 
   '
@@ -30,7 +30,7 @@ problem:
     section_law: null, contact_forces: null, n_gauss: null, cutoff: null, hamaker: null, r0: null,
     peel_angle: null, tangential: null, stiction_stiffness: null, stiction_point: null}
 algorithm:
-  name: slsqp
+  name: sqp
   options:
     max_evaluations: 200
     bound_humps: 10
