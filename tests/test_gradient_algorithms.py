@@ -301,7 +301,8 @@ def test_a_start_whose_first_gradient_fails_is_perturbed_and_goes_on(method, pro
     assert not str(rep["outcome"]).startswith("skipped")
 
 
-def test_a_start_without_any_gradient_is_skipped_with_the_reason(problem, monkeypatch):
+def test_a_start_without_any_gradient_is_skipped_with_the_reason(monkeypatch):
+    problem = WeightedPeelProblem(SPACE, n_el_h=40)           # (its own failure messages)
     _fail_first_sensitivities(monkeypatch, n_fail=10**6)
     opts = {"starts": resolve_starts([{"uniform": [20.0, 140.0]}], SPACE),
             "max_evaluations": 12, "perturbations": 2}
@@ -310,7 +311,7 @@ def test_a_start_without_any_gradient_is_skipped_with_the_reason(problem, monkey
     assert rep["evaluations"] == 3 and rep["perturbed_starts"] == 2
     assert rep["outcome"].startswith("skipped: no gradient at the start and at 2 perturbations")
     assert "sensitivities could not be formed" in rep["outcome"]
-    assert "the fold was not located (forced)" in problem.gradient_messages[-1]
+    assert all("the fold was not located (forced)" in m for m in problem.gradient_messages)
 
 
 def _nlopt_threads():

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from peelshape.algorithms.subproblem import sl1qp_step
+
 __all__ = ["CERTIFICATE_RADIUS", "HUMP_ACTIVE", "STATIONARY_TOL", "first_order_decrease",
            "kkt_check"]
 
@@ -49,8 +51,6 @@ def first_order_decrease(point, A, b, lb, ub, design, radius=CERTIFICATE_RADIUS,
     mu : float
         Penalty of the nonlinear constraints' violation (at least 10).
     """
-    from peelshape.algorithms.sqp import sl1qp_step
-
     N = point.y.size
     mu = max(float(mu), 10.0)
     d, s, _, mu = sl1qp_step(point, A, b, lb, ub, design, radius, np.zeros((N, N)), mu)
