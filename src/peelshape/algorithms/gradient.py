@@ -439,6 +439,9 @@ class GradientDescent(LocalStarts):
             p = run.best_point
             if p is not None and p.g is not None:
                 mu = getattr(run, "mu", None)
+                # (t at the least value the design allows: a slack t would be a decrease
+                # of the cost that is no change of the design)
+                p = nlp.with_extras(p)
                 dec = first_order_decrease(p, nlp.A, nlp.b, nlp.lb, nlp.ub, nlp.design,
                                            self.certificate_radius,
                                            10.0 if mu is None else float(np.max(mu,

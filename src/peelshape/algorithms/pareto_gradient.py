@@ -442,6 +442,7 @@ class ParetoSQP(Algorithm):
             self.solutions.append(entry)
             return
         nlp = run["nlp"]
+        p = nlp.with_extras(p)          # (t at the least value the design allows)
         dec = first_order_decrease(p, nlp.A, nlp.b, nlp.lb, nlp.ub, nlp.design,
                                    self.certificate_radius, float(np.max(start.mu,
                                                                          initial=10.0)))

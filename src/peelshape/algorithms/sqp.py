@@ -374,8 +374,10 @@ class SQPStart:
         reason (stiff along the directions of descent, after gradient jumps): start it afresh
         from the identity, at most ``resets`` times in a row; else the point is stationary at
         this accuracy: the next level, or the end."""
+        probe = x if self.extras is None else self.extras(x)   # (t without slack)
         if self.resets < self.s.resets and first_order_decrease(
-                x, self.A, self.b, self.lb, self.ub, self.design, self.s.certificate_radius,
+                probe, self.A, self.b, self.lb, self.ub, self.design,
+                self.s.certificate_radius,
                 float(np.max(self.mu, initial=10.0))) > self.s.stationary_tol:
             self.resets += 1
             self.B = np.eye(x.y.size)
