@@ -8,10 +8,10 @@ as constant linear pairs, the volume as a nonlinear constraint, optionally the b
 formulation of Pi_int^max). Methods (:data:`METHODS`):
 
 ``sqp``
-    peelshape's trust-region SQP (:mod:`peelshape.algorithms.sqp`): the curvature rows stay
-    sparse, so its own cost stays a small fraction of a peel on every design mesh; a failed
-    peel or gradient shrinks the trust region; the peel accuracy is tightened as it converges
-    (``accuracy_levels``); state of fixed size, no threads.
+    peelshape's SQP (:mod:`peelshape.algorithms.sqp`: SLSQP's line-search iteration with a
+    structured QP): the curvature rows stay sparse, so its own cost stays a small fraction of
+    a peel on every design mesh; a failed peel or gradient halves the step; the peel accuracy
+    is tightened as it converges (``accuracy_levels``); state of fixed size, no threads.
 ``slsqp``, ``mma``, ``ccsaq``
     nlopt's LD_SLSQP, LD_MMA, LD_CCSAQ (:mod:`peelshape.algorithms.nlopt_bridge`: each start's
     nlopt in a thread that always answers; replayed bit for bit on resume). nlopt holds the
@@ -226,9 +226,9 @@ class GradientDescent(LocalStarts):
     max_evaluations : int
         Value-and-gradient evaluations per start.
     xtol_rel, ftol_rel : float
-        nlopt's relative tolerances on the (scaled) design and on the cost; ``sqp``:
-        ``xtol_rel`` is the smallest trust radius (scaled design), ``ftol_rel`` the smallest
-        predicted decrease relative to the cost, at the last accuracy level.
+        nlopt's relative tolerances on the (scaled) design and on the cost; ``sqp``: it ends
+        (at its last accuracy level) on a step below ``xtol_rel`` (scaled design) or a merit
+        change below ``ftol_rel`` times max(|Psi|, 1).
     failed_value : float
         nlopt: told for a design without a value or gradient.
     active_tol : float

@@ -1,4 +1,4 @@
-"""A convex QP solver for the trust-region SQP's subproblems: a primal-dual interior-point
+"""A convex QP solver for the SQP's subproblems: a primal-dual interior-point
 method (Mehrotra's predictor-corrector) that uses their structure.
 
 The subproblems of :mod:`peelshape.algorithms.sqp` are::
@@ -6,7 +6,7 @@ The subproblems of :mod:`peelshape.algorithms.sqp` are::
     minimise    1/2 x^T Q x + c^T x
     subject to  A_s x <= b_s      (many sparse rows: the curvature pairs, constant, banded)
                 A_d x <= b_d      (few dense rows: volume, humps, objective bounds)
-                lb <= x <= ub     (the box and the trust region; -inf / inf allowed)
+                lb <= x <= ub     (the box and any step limit; -inf / inf allowed)
 
 with a dense ``Q`` (a quasi-Newton matrix) of a few hundred to a thousand variables. Each
 interior-point iteration solves one dense system ``Q + A_s^T S_s A_s + A_d^T S_d A_d + D``

@@ -16,8 +16,9 @@ cmaes       :class:`~peelshape.algorithms.cmaes.CMAES` (``cma`` by ask / tell, r
             evaluated is ``out["X_eval"]``, and that is what the strategy is told)
 nsga2       pymoo NSGA2 with the paper's operators (A.1, A.2, A.3)
 nsga3       pymoo NSGA3, Das-Dennis reference directions, the paper's operators
-sqp         :class:`~peelshape.algorithms.gradient.GradientDescent`, peelshape's trust-region
-            SQP with exact gradients (dF): curvature as sparse linear pairs, volume (and the
+sqp         :class:`~peelshape.algorithms.gradient.GradientDescent` with peelshape's SQP
+            (:mod:`~peelshape.algorithms.sqp`: SLSQP's line-search iteration, a structured QP)
+            and exact gradients (dF): curvature as sparse linear pairs, volume (and the
             bound formulation's humps) as nonlinear constraints, box as bounds, variables
             scaled; accuracy continuation; one local run per start (``starts``: genomes,
             resolved by the studies from design files, uniform or benchmark strips; else

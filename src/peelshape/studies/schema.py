@@ -278,7 +278,7 @@ FIELDS = [
     _f("algorithms[].name", "str", REQUIRED, "registry name",
        kinds=frozenset({"pareto", "comparison"}),
        choices={"pareto": PARETO_ALGORITHMS, "*": COMPARISON_ALGORITHMS},
-       allowed="pareto: nsga2, nsga3; comparison: the others"),
+       allowed="pareto: " + ", ".join(PARETO_ALGORITHMS) + "; comparison: the others"),
     _f("algorithms[].label", "str", None, "sub-folder name (null: the name)",
        kinds=frozenset({"pareto", "comparison"}), nullable=True,
        allowed=_NAME_RULE + ", distinct"),
