@@ -404,6 +404,29 @@ def test_interrupted_then_resumed_equals_uninterrupted(name, tmp_path):
         _assert_same_archive(tmp_path / "ref" / sub, tmp_path / "cut" / sub)
 
 
+def test_a_gradient_checkpoint_does_not_grow_with_every_evaluations_design(tmp_path):
+    # sqp's state is of fixed size (B, the line search, the accuracy level); what grows per
+    # evaluation is the log's row and a short trace entry; the rest varies with the current
+    # point (its humps), so the growth is the slope of the size over the generations. A
+    # design alone is 816 B here; the checkpoint grew by ~26 KB per evaluation when it kept
+    # every evaluated design with its gradients.
+    out = tmp_path / "run"
+    sizes = []
+
+    def record(line):
+        if (out / "checkpoint.pkl").exists():
+            sizes.append((out / "checkpoint.pkl").stat().st_size)
+
+    cfg = load_config(write_yaml(tmp_path / "g.yaml", (
+        "kind: optimize\ngenerations: 100\nproblem: {n_el_h: 100}\n"
+        "algorithm: {name: sqp, options: {bound_humps: 4, max_evaluations: 40, "
+        "starts: [{uniform: [20, 150]}]}}\noutput: {refine_check: false}\n")))
+    run_study(cfg, out, progress=record)
+    assert len(sizes) >= 30, sizes
+    slope = np.polyfit(np.arange(len(sizes)), sizes, 1)[0]
+    assert slope < 300, (slope, sizes)
+
+
 def test_cmaes_state_survives_pickling():
     from pymoo.termination.max_gen import MaximumGenerationTermination
 

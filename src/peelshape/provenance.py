@@ -24,8 +24,9 @@ from pathlib import Path
 
 __all__ = ["PROVENANCE_KEYS", "LIBRARIES", "provenance", "provenance_changes"]
 
-#: Libraries whose versions are recorded.
-LIBRARIES = ("numpy", "scipy", "numba", "pymoo")
+#: Libraries whose versions are recorded (nlopt: a resumed run replays its journal through it;
+#: moocore: the Pareto studies' indicators).
+LIBRARIES = ("numpy", "scipy", "numba", "pymoo", "nlopt", "moocore")
 
 #: Keys of :func:`provenance`'s dict, in order.
 PROVENANCE_KEYS = ("peelshape", "commit", "dirty", "python") + LIBRARIES
