@@ -499,15 +499,19 @@ def family_report(study, members):
                      + f" | {s['n_evaluations']} | {s['wall_s']:.1f} |")
     lines += ["", "\\* Psi derived from the paper's energies with eq. (12) (the paper tables "
               "only the energies in Sect. 4.3).", ""]
-    lc = [(s["parameters"]["contact_length"] / s["parameters"]["length"], s["best_psi"])
-          for _, s in members]
-    if len({round(x, 9) for x, _ in lc}) > 1:
-        lc.sort()
+    # the trend in L_c where the members differ in nothing else (Sect. 4.5)
+    others = {tuple((k, v) for k, v in sorted(s["parameters"].items())
+                    if k not in ("contact_length", "n_el_h") and not isinstance(v, (dict, list)))
+              for _, s in members}
+    lc = sorted((s["parameters"]["contact_length"] / s["parameters"]["length"], s["best_psi"],
+                 (paper_row(s["parameters"]) or {}).get("best_psi")) for _, s in members)
+    if len(others) == 1 and len({round(x, 9) for x, _, _ in lc}) == len(lc) > 1:
         trend = all(b[1] < a[1] for a, b in zip(lc, lc[1:]))
+        paper = ("" if any(q is None for _, _, q in lc) else
+                 " (paper: " + ", ".join(f"{q:.3f}" for _, _, q in lc) + ")")
         lines += ["Psi against L_c / L: "
-                  + ", ".join(f"{x:g}: {y:.4f}" for x, y in lc)
-                  + f" — {'improves' if trend else 'does not improve'} with L_c "
-                    "(paper: 2.884, 1.948, 1.575).", ""]
+                  + ", ".join(f"{x:g}: {y:.4f}" for x, y, _ in lc)
+                  + f" — {'improves' if trend else 'does not improve'} with L_c{paper}.", ""]
     return "\n".join(lines)
 
 
